@@ -5,6 +5,17 @@
 # Skipped when an NVIDIA GPU driver is present: its own Vulkan ICD serves SAPIEN.
 set -euo pipefail
 
+export DEBIAN_FRONTEND=noninteractive
+# Python's venv module is a separate Debian package (python3-venv); `make setup` needs it.
+if ! python3 -c "import ensurepip, venv" >/dev/null 2>&1; then
+  if [ "$(id -u)" = 0 ]; then
+    apt-get update -qq && apt-get install -y -qq python3-venv python3-pip git >/dev/null
+  else
+    echo "setup_system: python3-venv is missing; run 'sudo apt-get install python3-venv'" >&2
+    exit 1
+  fi
+fi
+
 if command -v nvidia-smi >/dev/null 2>&1 && nvidia-smi >/dev/null 2>&1; then
   echo "setup_system: NVIDIA driver present, skipping the CPU Vulkan driver"
   exit 0
@@ -18,7 +29,6 @@ if [ "$(id -u)" != 0 ]; then
   exit 0
 fi
 
-export DEBIAN_FRONTEND=noninteractive
 major=$(cut -d. -f1 /etc/debian_version 2>/dev/null || echo unknown)
 case "$major" in
   12)

@@ -1,1 +1,36 @@
+"""The pipeline: the ordered stages after `ingest`, run for one sequence by DVC (stages/*.py) or `egoaero run`.
 
+Later stages (segment, hand, ego_motion, track_object, ...) register here in DAG order.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Callable
+
+from egoaero.io import RunLayout
+from egoaero.pipeline.ingest import INGEST
+from egoaero.pipeline.stage import Stage, StageContext
+
+STAGES: tuple[Stage, ...] = (INGEST,)
+STAGE_NAMES: tuple[str, ...] = tuple(s.name for s in STAGES)
+
+
+def get_stage(name: str) -> Stage:
+    for stage in STAGES:
+        if stage.name == name:
+            return stage
+    raise KeyError(f"unknown stage '{name}'; stages: {', '.join(STAGE_NAMES)}")
+
+
+def run_sequence(sequence: Path, run: Path, params: dict[str, Any], until: str | None = None,
+                 log: Callable[[str], None] = print) -> list[dict[str, Any]]:
+    """Run the stages in order up to and including `until` (all when None); returns their records."""
+    last = STAGE_NAMES.index(get_stage(until).name) if until else len(STAGES) - 1
+    ctx = StageContext(sequence=Path(sequence), run=RunLayout(run), params=params)
+    records = []
+    for stage in STAGES[: last + 1]:
+        record = stage(ctx)
+        log(f"{stage.name}: {record['seconds']:.2f} s" + (f", {record['fps']:.1f} frames/s" if "fps" in record else ""))
+        records.append(record)
+    return records

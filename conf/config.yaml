@@ -1,0 +1,8 @@
+# EgoAERO configuration: the one place defaults live. DVC composes params.yaml from this file on `dvc exp run`
+# (dvc config hydra.enabled true); `make params` does the same for `dvc repro`. Edit here, never params.yaml.
+defaults:
+  - data: default
+  - synth: default
+  - ingest: default
+  - score: default
+  - _self_

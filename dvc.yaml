@@ -1,0 +1,46 @@
+# The EgoAERO DAG. Parameters come from params.yaml, which DVC composes from conf/ (hydra.enabled) on
+# `dvc exp run`; `make params` composes it for `dvc repro`. Later stages insert themselves before `score`.
+stages:
+  synth:
+    foreach: ${synth_sequences}
+    do:
+      cmd: python stages/synth.py --name ${key} --out data/${key}
+      deps:
+        - stages/synth.py
+        - egoaero/synth
+        - egoaero/hand
+        - egoaero/geometry
+        - egoaero/io
+      params:
+        - synth
+        - synth_sequences.${key}
+      outs:
+        - data/${key}
+  ingest:
+    foreach: ${sequences}
+    do:
+      cmd: python stages/ingest.py ${item.path} runs/${key}
+      deps:
+        - ${item.path}
+        - stages/ingest.py
+        - egoaero/io
+        - egoaero/pipeline/ingest.py
+      params:
+        - ingest
+      outs:
+        - runs/${key}/ingest
+  score:
+    foreach: ${sequences}
+    do:
+      cmd: python stages/score.py ${item.path} runs/${key}
+      deps:
+        - ${item.path}
+        - runs/${key}/ingest
+        - stages/score.py
+        - egoaero/pipeline/score.py
+        - egoaero/metrics
+      params:
+        - score
+      metrics:
+        - runs/${key}/metrics.json:
+            cache: false
