@@ -1,0 +1,75 @@
+"""End-to-end smoke: synth -> validate -> run -> eval through the installed `egoaero` command."""
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.e2e
+EGOAERO = [sys.executable, "-m", "egoaero.cli"]
+SMALL = ["-o", "synth.width=320", "-o", "synth.height=240", "-o", "synth.focal=300"]
+
+
+def _run(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([*EGOAERO, *args], capture_output=True, text=True, timeout=600)
+
+
+@pytest.fixture(scope="module")
+def sequence(tmp_path_factory) -> Path:
+    seq = tmp_path_factory.mktemp("e2e") / "seq"
+    res = _run("synth", str(seq), "--seed", "11", "--frames", "30", "--object", "can", "--motion", "pick_place")
+    assert res.returncode == 0, res.stderr
+    report = json.loads(res.stdout)
+    assert report["frames"] == 30 and report["max_hand_occlusion"] > 0.0
+    return seq
+
+
+def test_validate_accepts_the_synthetic_sequence(sequence):
+    res = _run("validate", str(sequence))
+    assert res.returncode == 0, res.stderr
+    assert "30 frames, 640x480" in res.stdout
+
+
+def test_truncated_depth_fails_naming_the_file(sequence, tmp_path):
+    bad = tmp_path / "bad"
+    shutil.copytree(sequence, bad)
+    victim = bad / "depth" / "000017.png"
+    victim.write_bytes(victim.read_bytes()[:300])
+    res = _run("validate", str(bad))
+    assert res.returncode == 2
+    assert "000017.png" in res.stderr and len(res.stderr.strip().splitlines()) == 1
+
+
+def test_run_and_eval_write_the_metrics_json(sequence, tmp_path):
+    run = tmp_path / "run"
+    res = _run("run", str(sequence), "--out", str(run))
+    assert res.returncode == 0, res.stderr
+    manifest = json.loads((run / "ingest" / "sequence.json").read_text())
+    assert manifest["frames"] == 30 and manifest["masks"] == {"object": True, "hand": True}
+    out = tmp_path / "m.json"
+    res = _run("eval", str(sequence), str(run), "--json", str(out))
+    assert res.returncode == 0, res.stderr
+    metrics = json.loads(out.read_text())
+    assert metrics["timing"]["ingest_s"] > 0 and metrics["timing"]["ingest_fps"] > 0
+
+
+def test_user_mesh_and_hard_mode(tmp_path):
+    import trimesh
+
+    mesh = trimesh.creation.cylinder(radius=0.03, height=0.11, sections=32)
+    mesh.apply_translation([0.2, -0.1, 0.4])  # synth re-bases it onto the table
+    path = tmp_path / "thing.obj"
+    mesh.export(path)
+    seq = tmp_path / "user"
+    res = _run("synth", str(seq), "--seed", "5", "--frames", "40", "--mesh", str(path), "--motion", "pour", "--hard",
+               *SMALL)
+    assert res.returncode == 0, res.stderr
+    report = json.loads(res.stdout)
+    assert report["object"] == "thing" and report["hidden_frames"] >= 5 and report["object_rotation_deg"] > 120
+    assert _run("validate", str(seq)).returncode == 0
+    missing = _run("synth", str(tmp_path / "x"), "--mesh", str(tmp_path / "nope.obj"))
+    assert missing.returncode == 2 and "nope.obj" in missing.stderr

@@ -1,0 +1,99 @@
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+import yaml
+
+from egoaero.config import CONF_DIR, ConfigError, compose, section
+from egoaero.geometry import se3, so3
+from egoaero.io import HandEstimates, SequenceMeta, SequenceWriter
+from egoaero.pipeline import outputs, run_sequence
+from egoaero.pipeline.score import score
+
+REPO = CONF_DIR.parent
+
+
+def test_params_yaml_is_what_conf_composes_to():
+    assert compose() == yaml.safe_load((REPO / "params.yaml").read_text())
+
+
+def test_section_validation_names_the_key():
+    params = compose()
+    with pytest.raises(ConfigError, match="ingest.check_frames"):
+        section({"ingest": {"check_frames": "yes"}}, "ingest", {"check_frames": bool})
+    with pytest.raises(ConfigError, match="score"):
+        section({}, "score", {"x": int})
+    with pytest.raises(ConfigError, match="override"):
+        compose(["synth.nonexistent_key=3"])
+    assert section(params, "synth", {"fps": float})["fps"] == 30.0
+
+
+@pytest.fixture()
+def tiny(tmp_path):
+    """A 6-frame sequence with gt, written through the real writer."""
+    rng = np.random.default_rng(0)
+    T = 6
+    seq = tmp_path / "seq"
+    K = np.array([[100.0, 0, 31.5], [0, 100.0, 23.5], [0, 0, 1]])
+    obj = se3.make_pose(so3.exp(rng.normal(0, 0.5, (T, 3))), np.tile([0.0, 0.0, 0.6], (T, 1)))
+    cams = se3.make_pose(so3.exp(rng.normal(0, 0.05, (T, 3))), rng.normal(0, 0.05, (T, 3)))
+    joints = rng.normal(0, 0.05, (T, 21, 3)) + [0, 0, 0.5]
+    with SequenceWriter(seq, SequenceMeta()) as w:
+        w.write_K(K)
+        for t in range(T):
+            w.write_frame(f"{t:06d}", np.zeros((48, 64, 3), np.uint8), np.full((48, 64), 0.6))
+        w.write_hand_estimates(HandEstimates(joints=joints + [0, 0, 0.03], valid=np.ones(T, bool)))
+        w.write_gt("object_poses", obj)
+        w.write_gt("camera_poses", cams)
+        w.write_gt("hand_joints", joints)
+        w.write_gt_mesh(trimesh.creation.box(extents=[0.06, 0.04, 0.1]))
+    return seq, obj, cams, joints
+
+
+def _write_outputs(run: Path, obj, cams, joints_before, joints_after):
+    for rel, arr in [(outputs.OBJECT_POSES, obj), (outputs.CAMERA_POSES, cams),
+                     (outputs.HAND_JOINTS_BEFORE, joints_before), (outputs.HAND_JOINTS_AFTER, joints_after)]:
+        (run / rel).parent.mkdir(parents=True, exist_ok=True)
+        np.save(run / rel, arr)
+
+
+def test_score_is_zero_for_perfect_outputs_in_another_canonical_frame(tiny, tmp_path):
+    seq, obj, cams, joints = tiny
+    run = tmp_path / "run"
+    run_sequence(seq, run, compose(), log=lambda s: None)
+    # the tracker's canonical frame is arbitrary: pred = gt @ C for a fixed C
+    C = se3.make_pose(so3.exp(np.array([0.3, -0.2, 1.0])), np.array([0.01, 0.02, -0.03]))
+    _write_outputs(run, obj @ C, cams, joints + [0, 0, 0.03], joints)
+    m = score(seq, run, compose())
+    assert m["object"]["rot_err_deg_mean"] == pytest.approx(0.0, abs=1e-6)
+    assert m["object"]["trans_err_mm_mean"] == pytest.approx(0.0, abs=1e-6)
+    assert m["object"]["adds_auc"] == pytest.approx(100.0, abs=1e-6)
+    assert m["camera"]["ate_rmse_mm"] == pytest.approx(0.0, abs=1e-6)
+    assert m["hand"]["mpjpe_mm"] == pytest.approx(0.0, abs=1e-9)
+    assert m["hand"]["root_err_mm_before"] == pytest.approx(30.0)
+    assert m["timing"]["ingest_s"] > 0
+
+
+def test_score_sees_a_known_translation_error(tiny, tmp_path):
+    seq, obj, cams, joints = tiny
+    run = tmp_path / "run"
+    shifted = obj.copy()
+    shifted[1:, :3, 3] += [0.01, 0.0, 0.0]  # 10 mm off after the first (aligning) frame
+    _write_outputs(run, shifted, cams, joints, joints + [0.0, 0.004, 0.0])
+    m = score(seq, run, compose())
+    assert m["object"]["trans_err_mm_mean"] == pytest.approx(10.0 * 5 / 6)
+    assert m["object"]["add_mean_mm"] == pytest.approx(10.0 * 5 / 6)
+    assert m["hand"]["mpjpe_mm"] == pytest.approx(4.0)
+    assert "mesh" not in m and "quality" not in m
+
+
+def test_score_without_gt_reports_timing_only(tiny, tmp_path):
+    import shutil
+
+    seq, *_ = tiny
+    shutil.rmtree(seq / "gt")
+    run = tmp_path / "run"
+    run_sequence(seq, run, compose(), log=lambda s: None)
+    assert set(score(seq, run, compose())) == {"timing"}
