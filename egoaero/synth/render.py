@@ -76,20 +76,18 @@ class Renderer:
         shape = sapien.render.RenderShapeTriangleMesh(
             np.asarray(mesh.vertices, np.float32), np.asarray(mesh.faces, np.uint32),
             np.asarray(mesh.vertex_normals, np.float32), uvs, material)
-        body = sapien.render.RenderBodyComponent()
-        body.attach(shape)
-        entity = sapien.Entity()
-        entity.set_name(name)
-        entity.add_component(body)
-        self.scene.add_entity(entity)
-        self.entities[name] = entity
-        return int(entity.per_scene_id)
+        return self._add_entity(name, shape)
 
     def add_capsule(self, name: str, radius: float, half_length: float, colour: tuple[float, float, float]) -> int:
         sapien = _sapien()
         material = sapien.render.RenderMaterial(base_color=[*colour, 1.0], roughness=0.8)
+        return self._add_entity(name, sapien.render.RenderShapeCapsule(radius, half_length, material))
+
+    def _add_entity(self, name: str, shape) -> int:
+        """An entity holding one render shape; returns its segmentation id."""
+        sapien = _sapien()
         body = sapien.render.RenderBodyComponent()
-        body.attach(sapien.render.RenderShapeCapsule(radius, half_length, material))
+        body.attach(shape)
         entity = sapien.Entity()
         entity.set_name(name)
         entity.add_component(body)
