@@ -29,6 +29,21 @@ stages:
         - ingest
       outs:
         - runs/${key}/ingest
+  track_object:
+    foreach: ${sequences}
+    do:
+      cmd: python stages/track_object.py ${item.path} runs/${key}
+      deps:
+        - ${item.path}
+        - runs/${key}/ingest
+        - stages/track_object.py
+        - egoaero/object
+        - egoaero/geometry
+        - egoaero/pipeline/track_object.py
+      params:
+        - tracker
+      outs:
+        - runs/${key}/track_object
   score:
     foreach: ${sequences}
     do:
@@ -36,6 +51,7 @@ stages:
       deps:
         - ${item.path}
         - runs/${key}/ingest
+        - runs/${key}/track_object
         - stages/score.py
         - egoaero/pipeline/score.py
         - egoaero/metrics

@@ -4,5 +4,6 @@ defaults:
   - data: default
   - synth: default
   - ingest: default
+  - tracker: default
   - score: default
   - _self_

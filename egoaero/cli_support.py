@@ -37,3 +37,19 @@ def progress_printer(label: str, every_s: float = 5.0) -> Callable[[int, int], N
             print(f"{label}: {i}/{n} frames ({rate:.1f}/s)", file=sys.stderr, flush=True)
 
     return report
+
+
+def stage_script(name: str, description: str | None = None) -> None:
+    """The body of a DVC stage script `stages/<name>.py SEQUENCE RUN`: run that one stage with params.yaml."""
+    import argparse
+    from pathlib import Path
+
+    from egoaero.config import load_params
+    from egoaero.pipeline import run_stage
+
+    ap = argparse.ArgumentParser(description=description)
+    ap.add_argument("sequence", type=Path)
+    ap.add_argument("run", type=Path)
+    args = ap.parse_args()
+    with fail_on_user_error(name):
+        run_stage(name, args.sequence, args.run, load_params())

@@ -6,10 +6,15 @@ the key when a value is missing or of the wrong type (DVC's `-S` overrides are n
 
 from __future__ import annotations
 
+import dataclasses
+import difflib
+import typing
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any, Iterable, TypeVar
 
 import yaml
+
+T = TypeVar("T")
 
 CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
 
@@ -62,3 +67,39 @@ def section(params: dict[str, Any], name: str, required: dict[str, type | tuple[
         if not isinstance(value, kinds):
             raise ConfigError(f"params: {name}.{key} must be {'/'.join(k.__name__ for k in kinds)}, got {value!r}")
     return sec
+
+
+def build(cls: type[T], mapping: Any, where: str) -> T:
+    """A (frozen, possibly nested) dataclass from a params section, strictly: every field must be given (conf/
+    is where defaults live; the dataclass defaults serve library users), unknown keys are refused with the
+    nearest known name, and values must have the default's type (ints accepted for floats)."""
+    if not dataclasses.is_dataclass(cls):
+        raise TypeError(f"{cls!r} is not a dataclass")
+    if not isinstance(mapping, dict):
+        raise ConfigError(f"params: {where} must be a mapping, got {mapping!r}")
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    for key in mapping:
+        if key not in fields:
+            near = difflib.get_close_matches(str(key), list(fields), n=1)
+            hint = f" (did you mean '{near[0]}'?)" if near else ""
+            raise ConfigError(f"params: unknown key {where}.{key}{hint}")
+    hints = typing.get_type_hints(cls)
+    values: dict[str, Any] = {}
+    for name, f in fields.items():
+        if name not in mapping:
+            raise ConfigError(f"params: {where}.{name} is missing")
+        kind, value = hints[name], mapping[name]
+        if dataclasses.is_dataclass(kind):
+            values[name] = build(kind, value, f"{where}.{name}")
+            continue
+        if kind is float and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)
+        ok = isinstance(value, kind) and not (kind is not bool and isinstance(value, bool)) \
+            if isinstance(kind, type) else True
+        if not ok:
+            raise ConfigError(f"params: {where}.{name} must be {kind.__name__}, got {value!r}")
+        values[name] = value
+    try:
+        return cls(**values)
+    except ValueError as err:
+        raise ConfigError(f"params: {where}: {err}") from None

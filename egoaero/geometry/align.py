@@ -92,3 +92,28 @@ def umeyama(
             raise ValueError("cannot estimate a scale from coincident source points")
         s = float(d_signed.sum() / var_p)
     return s, R, q_mean - s * (R @ p_mean)
+
+
+def kabsch_batched(P: np.ndarray, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Many small unweighted Kabsch problems at once (RANSAC hypotheses).
+
+    Args:
+        P: (B, n, 3) source points per problem, metres.
+        Q: (B, n, 3) corresponding target points, metres.
+
+    Returns:
+        R: (B, 3, 3) rotations, det +1.
+        t: (B, 3) translations, metres, with ``Q ~ R P + t``.
+    """
+    P = np.asarray(P, dtype=float)
+    Q = np.asarray(Q, dtype=float)
+    p_mean = P.mean(axis=1)
+    q_mean = Q.mean(axis=1)
+    cov = np.einsum("bni,bnj->bij", Q - q_mean[:, None], P - p_mean[:, None])
+    U, _, Vt = np.linalg.svd(cov)
+    S = np.ones((P.shape[0], 3))
+    S[:, 2] = np.sign(np.linalg.det(U) * np.linalg.det(Vt))
+    S[S[:, 2] == 0, 2] = 1.0
+    R = (U * S[:, None, :]) @ Vt
+    t = q_mean - np.einsum("bij,bj->bi", R, p_mean)
+    return R, t

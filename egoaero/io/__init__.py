@@ -13,6 +13,7 @@ from egoaero.io.atomic import (
     atomic_write_text,
 )
 from egoaero.io.errors import SequenceError
+from egoaero.io.frames import Frame, iter_frames
 from egoaero.io.ground_truth import GroundTruth
 from egoaero.io.hand_estimates import HandEstimates
 from egoaero.io.meta import FORMAT, SequenceMeta
@@ -22,6 +23,7 @@ from egoaero.io.validate import validate_sequence
 
 __all__ = [
     "FORMAT",
+    "Frame",
     "MASK_KINDS",
     "GroundTruth",
     "HandEstimates",
@@ -32,6 +34,7 @@ __all__ = [
     "SequenceMeta",
     "SequenceWriter",
     "atomic_directory",
+    "iter_frames",
     "atomic_save_npy",
     "atomic_save_npz",
     "atomic_write_bytes",

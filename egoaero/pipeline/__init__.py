@@ -11,8 +11,9 @@ from typing import Any, Callable
 from egoaero.io import RunLayout
 from egoaero.pipeline.ingest import INGEST
 from egoaero.pipeline.stage import Stage, StageContext
+from egoaero.pipeline.track_object import TRACK_OBJECT
 
-STAGES: tuple[Stage, ...] = (INGEST,)
+STAGES: tuple[Stage, ...] = (INGEST, TRACK_OBJECT)
 STAGE_NAMES: tuple[str, ...] = tuple(s.name for s in STAGES)
 
 
@@ -21,6 +22,11 @@ def get_stage(name: str) -> Stage:
         if stage.name == name:
             return stage
     raise KeyError(f"unknown stage '{name}'; stages: {', '.join(STAGE_NAMES)}")
+
+
+def run_stage(name: str, sequence: Path, run: Path, params: dict[str, Any]) -> dict[str, Any]:
+    """Run one stage on one sequence (what each DVC stage script does); returns its record."""
+    return get_stage(name)(StageContext(sequence=Path(sequence), run=RunLayout(run), params=params))
 
 
 def run_sequence(sequence: Path, run: Path, params: dict[str, Any], until: str | None = None,

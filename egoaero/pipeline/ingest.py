@@ -37,7 +37,7 @@ def _ingest(ctx: StageContext) -> dict[str, Any]:
                                                     "vertices": est.vertices is not None},
         "ground_truth": None if seq.gt is None else sorted(seq.gt.names),
     }
-    atomic_write_json(ctx.run.stage_dir("ingest") / MANIFEST, manifest)
+    atomic_write_json(ctx.out / MANIFEST, manifest)
     return {"frames": seq.num_frames}
 
 

@@ -1,7 +1,8 @@
 """Stage `score` / `egoaero eval`: compare whatever a run holds with the sequence's gt/ (metrics contract).
 
 Each block is computed only when the run has that stage's output and the sequence has the matching ground
-truth; a sequence without gt/ gets the timing block alone.
+truth; a sequence without gt/ gets the timing block alone. The contact, quality, retarget and policy blocks
+measure a run against itself (before/after optimization, robot against human), so they need no gt/.
 
 Model-free tracking defines its own canonical object frame (from the first reliable observation), so object
 poses and meshes are compared after aligning that frame to the ground-truth object frame at the first frame the
@@ -11,6 +12,7 @@ tracker reports valid — the protocol of BundleTrack/BundleSDF evaluations, whi
 from __future__ import annotations
 
 import json
+import zipfile
 from pathlib import Path
 from typing import Any, Callable
 
@@ -20,7 +22,8 @@ import trimesh
 from egoaero.config import section
 from egoaero.geometry import se3
 from egoaero.io import RunLayout, Sequence
-from egoaero.metrics import (camera_metrics, hand_metrics, mesh_metrics, object_metrics, quality_metrics)
+from egoaero.metrics import (camera_metrics, contact_metrics, hand_metrics, mesh_metrics, object_metrics,
+                             quality_metrics, retarget_metrics)
 from egoaero.pipeline import outputs
 
 Block = Callable[[Path, Sequence, dict[str, Any]], dict[str, Any] | None]
@@ -88,6 +91,59 @@ def camera_block(run: Path, seq: Sequence, cfg: dict[str, Any]) -> dict[str, Any
     return camera_metrics(np.load(path), seq.gt.camera_poses)
 
 
+def _load_report(path: Path, required: tuple[str, ...]) -> dict[str, np.ndarray]:
+    """The arrays of a stage's npz report, with every required key present (ValueError naming the file if not)."""
+    try:
+        data = np.load(path, allow_pickle=False)
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as err:
+        raise ValueError(f"{path}: unreadable as .npz ({err})") from None
+    if not isinstance(data, np.lib.npyio.NpzFile):
+        raise ValueError(f"{path}: not an .npz archive (a single .npy array)")
+    try:
+        with data:
+            arrays = {key: data[key] for key in data.files}
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as err:  # truncated member, pickled object array
+        raise ValueError(f"{path}: unreadable as .npz ({err})") from None
+    missing = [key for key in required if key not in arrays]
+    if missing:
+        raise ValueError(f"{path}: missing array(s) {', '.join(missing)} (expected {', '.join(required)})")
+    return arrays
+
+
+def contact_block(run: Path, seq: Sequence, cfg: dict[str, Any]) -> dict[str, Any] | None:
+    path = run / outputs.CONTACT_REPORT
+    if not path.is_file():
+        return None
+    r = _load_report(path, outputs.CONTACT_REPORT_KEYS)
+    try:
+        return contact_metrics(r["gaps_before"], r["gaps_after"], r["grasp"].astype(bool),
+                               r["opposing_finger"].astype(np.int64), r["penetration_after"], r["wrist_before"],
+                               r["wrist_after"], contact_tolerance=cfg["contact_tolerance"])
+    except ValueError as err:
+        raise ValueError(f"{path}: {err}") from None
+
+
+def retarget_block(run: Path, seq: Sequence, cfg: dict[str, Any]) -> dict[str, Any] | None:
+    path = run / outputs.RETARGET_REPORT
+    if not path.is_file():
+        return None
+    r = _load_report(path, outputs.RETARGET_REPORT_KEYS)
+    try:
+        arrays = [np.asarray(r[key], dtype=float) for key in outputs.RETARGET_REPORT_KEYS]
+        n = len(r["robot_tips"]) if r["robot_tips"].ndim else 0
+        valid = r["valid"].astype(bool) if "valid" in r else np.ones(n, bool)
+        if valid.shape != (n,):
+            raise ValueError(f"valid must have shape ({n},), got {valid.shape}")
+        # A frame with a missing (non-finite) position has no error to report; skip it rather than poison the median.
+        for key, a in zip(outputs.RETARGET_REPORT_KEYS, arrays):
+            if a.ndim != 3 or len(a) != n:
+                raise ValueError(f"{key} must have shape ({n}, K, 3), got {a.shape}")
+            valid = valid & np.isfinite(a.reshape(n, -1)).all(axis=1)
+        return retarget_metrics(*arrays, valid=valid)
+    except ValueError as err:
+        raise ValueError(f"{path}: {err}") from None
+
+
 def quality_block(run: Path, seq: Sequence, cfg: dict[str, Any]) -> dict[str, Any] | None:
     path = run / outputs.QUALITY_REPORT
     return quality_metrics(json.loads(path.read_text())) if path.is_file() else None
@@ -103,7 +159,9 @@ BLOCKS: dict[str, Block] = {
     "mesh": mesh_block,
     "hand": hand_block,
     "camera": camera_block,
+    "contact": contact_block,
     "quality": quality_block,
+    "retarget": retarget_block,
     "policy": policy_block,
 }
 

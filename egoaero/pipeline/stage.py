@@ -3,20 +3,29 @@
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Callable
 
-from egoaero.io import RunLayout, atomic_write_json
+from egoaero.io import RunLayout, atomic_directory, atomic_write_json
 
 
 @dataclass(frozen=True)
 class StageContext:
-    """What a stage gets: the sequence directory, the run directory and the composed configuration."""
+    """What a stage gets: the sequence directory, the run directory, the composed configuration and `out`, the
+    folder its outputs go to (a temp sibling of run/<stage>/ that replaces it when the stage succeeds)."""
 
     sequence: Path
     run: RunLayout
     params: dict[str, Any]
+    out: Path | None = None
+
+    def output(self, relative: str) -> Path:
+        """Where the running stage writes a run-relative output path such as outputs.OBJECT_POSES
+        ("track_object/object_poses.npy" -> <out>/object_poses.npy)."""
+        if self.out is None:
+            raise RuntimeError("output paths exist only while a stage runs")
+        return self.out.joinpath(*Path(relative).parts[1:])
 
 
 # A stage body returns its record: at least {"frames": int} for per-frame stages, plus anything worth keeping.
@@ -30,13 +39,15 @@ class Stage:
     per_frame: bool = True
 
     def __call__(self, ctx: StageContext) -> dict[str, Any]:
-        """Run the stage and write its record (wall seconds, frames/s) atomically to <run>/<name>/stage.json."""
-        ctx.run.stage_dir(self.name).mkdir(parents=True, exist_ok=True)
-        t0 = time.perf_counter()
-        record = dict(self.body(ctx))
-        seconds = time.perf_counter() - t0
-        record["seconds"] = round(seconds, 4)
-        if self.per_frame and record.get("frames"):
-            record["fps"] = round(record["frames"] / max(seconds, 1e-9), 3)
-        atomic_write_json(ctx.run.stage_record_path(self.name), record)
+        """Run the stage into a temp folder, add its record (wall seconds, frames/s) as stage.json, then put the
+        folder in place as <run>/<name>/: a killed or failed stage leaves the previous outputs untouched."""
+        final = ctx.run.stage_dir(self.name)
+        with atomic_directory(final) as out:
+            t0 = time.perf_counter()
+            record = dict(self.body(replace(ctx, out=out)))
+            seconds = time.perf_counter() - t0
+            record["seconds"] = round(seconds, 4)
+            if self.per_frame and record.get("frames"):
+                record["fps"] = round(record["frames"] / max(seconds, 1e-9), 3)
+            atomic_write_json(out / ctx.run.stage_record_path(self.name).name, record)
         return record

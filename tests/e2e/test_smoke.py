@@ -55,6 +55,11 @@ def test_run_and_eval_write_the_metrics_json(sequence, tmp_path):
     assert res.returncode == 0, res.stderr
     metrics = json.loads(out.read_text())
     assert metrics["timing"]["ingest_s"] > 0 and metrics["timing"]["ingest_fps"] > 0
+    # track_object ran on the given masks and follows the can (clean sequence, 30 frames)
+    status = np.load(run / "track_object" / "status.npy")
+    assert status.shape == (30,) and (status == 0).sum() == 1
+    assert metrics["object"]["adds_auc"] > 90 and metrics["object"]["rot_err_deg_mean"] < 5
+    assert metrics["timing"]["track_object_fps"] > 0
 
 
 def test_user_mesh_and_hard_mode(tmp_path):

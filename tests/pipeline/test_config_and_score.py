@@ -62,7 +62,7 @@ def _write_outputs(run: Path, obj, cams, joints_before, joints_after):
 def test_score_is_zero_for_perfect_outputs_in_another_canonical_frame(tiny, tmp_path):
     seq, obj, cams, joints = tiny
     run = tmp_path / "run"
-    run_sequence(seq, run, compose(), log=lambda s: None)
+    run_sequence(seq, run, compose(), until="ingest", log=lambda s: None)
     # the tracker's canonical frame is arbitrary: pred = gt @ C for a fixed C
     C = se3.make_pose(so3.exp(np.array([0.3, -0.2, 1.0])), np.array([0.01, 0.02, -0.03]))
     _write_outputs(run, obj @ C, cams, joints + [0, 0, 0.03], joints)
@@ -95,5 +95,5 @@ def test_score_without_gt_reports_timing_only(tiny, tmp_path):
     seq, *_ = tiny
     shutil.rmtree(seq / "gt")
     run = tmp_path / "run"
-    run_sequence(seq, run, compose(), log=lambda s: None)
+    run_sequence(seq, run, compose(), until="ingest", log=lambda s: None)
     assert set(score(seq, run, compose())) == {"timing"}

@@ -1,0 +1,148 @@
+"""Benchmark of stage track_object: the memory-pool tracker against its baselines on synthetic sequences.
+
+Prints JSON: per method and mode (clean / hard) the metrics contract's object block averaged over the sequences
+(rot_err_deg_mean, trans_err_mm_mean, add_auc, adds_auc, add_mean_mm), frames/s, where the time goes, peak RSS,
+the per-sequence rows and, for --hard sequences, how many frames after the occluder leaves the tracker needs to be
+back within 2 deg / 5 mm (recovery_frames; it must then stay there for `--settle` frames).
+
+Each (method, sequence) runs in its own process (`egoaero run ... --until track_object` then `egoaero eval`), so
+peak RSS is that of the stage alone. Sequences are generated once into --data and reused.
+
+    python bench/track_object.py --data /tmp/bench_track            # the default set: 8 objects x 3 motions
+    python bench/track_object.py --methods memory_pool --sequences mug:pick_place ball:push --frames 60
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+BIN = Path(sys.executable).parent
+# Objects x motions: every built-in object family, the low-texture ball included, all three motions.
+DEFAULT_SET = ("mug:pick_place", "bottle:pour", "box:push", "ball:pick_place", "can:pour", "banana:pick_place",
+               "tool_handle:push", "jar:pour")
+METHODS = ("memory_pool", "icp", "frame_to_frame")
+
+
+def _run(cmd: list[str]) -> tuple[int, float, float]:
+    """Run a command; return (exit code, wall seconds, the child's peak RSS in MB)."""
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    _, status, usage = os.wait4(proc.pid, 0)
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    err = proc.stderr.read().decode() if proc.stderr else ""
+    if proc.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)} failed ({proc.returncode}): {err.strip().splitlines()[-1:]}")
+    return proc.returncode, time.perf_counter() - t0, usage.ru_maxrss / 1024
+
+
+def _sequence(data: Path, name: str, motion: str, hard: bool, seed: int, frames: int) -> Path:
+    path = data / f"{name}_{motion}{'_hard' if hard else ''}_s{seed}_f{frames}"
+    if not (path / "meta.yaml").is_file():
+        cmd = [str(BIN / "egoaero"), "synth", str(path), "--seed", str(seed), "--frames", str(frames),
+               "--object", name, "--motion", motion, "--overwrite"] + (["--hard"] if hard else [])
+        _run(cmd)
+    return path
+
+
+def _errors(seq: Path, run: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per-frame rotation (deg) and translation (mm) errors after the score's first-frame alignment, and the
+    ground-truth visibility."""
+    from egoaero.geometry import se3
+    from egoaero.io import Sequence
+    from egoaero.metrics.object import rotation_errors_deg, translation_errors_m
+    from egoaero.pipeline import outputs
+
+    gt_seq = Sequence.open(seq)
+    gt = gt_seq.gt.object_poses
+    pred = np.load(run / outputs.OBJECT_POSES)
+    valid = np.load(run / outputs.OBJECT_VALID)
+    first = int(np.flatnonzero(valid)[0])
+    aligned = pred @ se3.inverse(se3.inverse(gt[first]) @ pred[first])
+    safe = np.where(valid[:, None, None], aligned, gt)
+    rot = np.where(valid, rotation_errors_deg(safe, gt), np.inf)
+    trans = np.where(valid, translation_errors_m(safe, gt) * 1e3, np.inf)
+    return rot, trans, gt_seq.gt.load("object_visibility")
+
+
+def _recovery(rot: np.ndarray, trans: np.ndarray, visibility: np.ndarray, settle: int) -> int | None:
+    """Frames after the object reappears from its (first) full occlusion until the error is within 2 deg / 5 mm
+    and stays there for `settle` frames; None without an occlusion; the remaining length if it never recovers."""
+    hidden = np.flatnonzero(visibility < 0.01)
+    if hidden.size == 0:
+        return None
+    back = int(hidden[np.argmax(np.diff(np.r_[hidden, 10**9]) > 1)]) + 1  # end of the first hidden run
+    ok = (rot <= 2.0) & (trans <= 5.0)
+    for k in range(back, len(ok)):
+        if ok[k:k + settle].all():
+            return k - back
+    return len(ok) - back
+
+
+def _mean(rows: list[dict], key: str) -> float | None:
+    values = [r[key] for r in rows if r.get(key) is not None]
+    return round(float(np.mean(values)), 3) if values else None
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--data", type=Path, default=Path("/tmp/egoaero_bench_track"))
+    ap.add_argument("--sequences", nargs="+", default=list(DEFAULT_SET), help="object:motion pairs")
+    ap.add_argument("--methods", nargs="+", default=list(METHODS))
+    ap.add_argument("--modes", nargs="+", default=["clean", "hard"], choices=["clean", "hard"])
+    ap.add_argument("--frames", type=int, default=120)
+    ap.add_argument("--seed", type=int, default=100, help="base seed; sequence i uses seed + i")
+    ap.add_argument("--settle", type=int, default=10)
+    ap.add_argument("-o", "--override", action="append", default=[], help="config override for every run")
+    args = ap.parse_args()
+    args.data.mkdir(parents=True, exist_ok=True)
+    report: dict = {"frames": args.frames, "sequences": args.sequences, "seed": args.seed, "methods": {}}
+    for method in args.methods:
+        report["methods"][method] = {}
+        for mode in args.modes:
+            rows = []
+            for i, spec in enumerate(args.sequences):
+                name, motion = spec.split(":")
+                seq = _sequence(args.data, name, motion, mode == "hard", args.seed + i, args.frames)
+                run = args.data / "runs" / method / seq.name
+                overrides = sum((["-o", o] for o in [f"tracker.method={method}", *args.override]), [])
+                _, wall, rss = _run([str(BIN / "egoaero"), "run", str(seq), "--out", str(run), "--until",
+                                     "track_object", *overrides])
+                _run([str(BIN / "egoaero"), "eval", str(seq), str(run), "--json", str(run / "metrics.json"),
+                      *overrides])
+                metrics = json.loads((run / "metrics.json").read_text())
+                record = json.loads((run / "track_object" / "stage.json").read_text())
+                rot, trans, vis = _errors(seq, run)
+                row = {"sequence": seq.name, **metrics["object"], "fps": record.get("fps"),
+                       "peak_rss_mb": round(rss, 1), "status": record.get("status"),
+                       "seconds_by_part": record.get("seconds_by_part")}
+                if mode == "hard":
+                    row["recovery_frames"] = _recovery(rot, trans, vis, args.settle)
+                rows.append(row)
+                print(json.dumps({"method": method, **row}), file=sys.stderr, flush=True)
+            summary = {k: _mean(rows, k) for k in ("rot_err_deg_mean", "trans_err_mm_mean", "add_auc", "adds_auc",
+                                                   "add_mean_mm", "adds_mean_mm", "fps")}
+            summary["peak_rss_mb"] = max(r["peak_rss_mb"] for r in rows)
+            parts: dict[str, float] = {}
+            for r in rows:
+                for k, v in (r["seconds_by_part"] or {}).items():
+                    parts[k] = parts.get(k, 0.0) + v
+            total_frames = args.frames * len(rows)
+            summary["ms_per_frame_by_part"] = {k: round(1e3 * v / total_frames, 2) for k, v in parts.items()}
+            if mode == "hard":
+                rec = [r["recovery_frames"] for r in rows if r.get("recovery_frames") is not None]
+                summary["recovery_frames_max"] = max(rec) if rec else None
+            report["methods"][method][mode] = {"summary": summary, "sequences": rows}
+    json.dump(report, sys.stdout, indent=1)
+    print()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,92 @@
+# Stage track_object: asset-free 6-DoF object tracking (paper: coarse pose initialisation + keyframe memory-pool
+# pose optimisation). Units: metres unless a key says mm/px/deg. Every key is required (egoaero.config.build).
+method: memory_pool        # memory_pool | frame_to_frame | icp (the baselines it is measured against)
+memory_neighbours: 2       # E_geo also between each memory frame and its 2 nearest-view memory frames
+fill_gaps: true            # offline: hidden stretches between tracked frames are interpolated, status INTERPOLATED
+max_gap: 30                # frames; longer gaps stay without a pose
+observation:
+  margin_px: 24
+  erode_px: 2
+  hand_dilate_px: 3
+  max_depth_jump: 0.03
+  sample_points: 600
+coarse:
+  features: sift           # sift | orb
+  max_features: 400
+  ratio: 0.8
+  ransac_iterations: 1000
+  inlier_mm: 5.0
+  normal_deg: 30.0
+  min_inliers: 8
+  seed: 0
+memory_pool:
+  alpha_v: 1.0
+  alpha_d: 0.5
+  alpha_theta: 0.5
+  alpha_h: 1.0
+  insert_threshold: 0.9
+  min_view_deg: 5.0
+  complementarity_deg: 20.0
+  beta_o: 1.0
+  beta_r: 0.5
+  beta_q: 0.2
+  top_k: 8
+  max_keyframes: 40
+  overlap_depth_mm: 15.0
+  match_consistency_mm: 10.0
+pose_graph:
+  weights: {feat: 1.0, geo: 1.0, sdf: 0.5, mask: 0.05, pose: 0.01}
+  kernel: huber
+  feat_scale_mm: 5.0
+  geo_scale_mm: 3.0
+  sdf_scale_mm: 3.0
+  mask_scale_px: 3.0
+  pose_scale_mm: 10.0
+  pose_scale_deg: 5.0
+  geo_gate_mm: 20.0
+  geo_normal_deg: 45.0
+  iterations: 6
+  memory_stride: 2
+  damping: 1.0e-4
+  max_step_deg: 10.0
+  max_step_mm: 20.0
+  stop_deg: 0.01
+  stop_mm: 0.01
+object_field:            # the online TSDF object field Omega (E_sdf, E_mask; fused cloud for reconstruction)
+  voxel_size: 0.004
+  truncation: 0.012
+  extent_factor: 2.5
+  min_extent: 0.12
+  max_extent: 0.45
+  max_dims: 112
+  mask_model_points: 300
+gates:
+  min_points: 60
+  init_min_area: 800
+  init_min_depth_ratio: 0.6
+  jump_deg: 30.0
+  jump_mm: 20.0
+  min_inlier_ratio: 0.3
+  min_field_known: 0.25
+  max_residual_mm: 6.0
+  reloc_min_inliers: 12
+  reloc_after_frames: 3
+hand_prior:                # a grasped object follows the palm (hand/estimates.npz) across hidden stretches
+  enabled: true
+  window: 6
+  carried_deg: 8.0
+  carried_mm: 15.0
+  min_motion_mm: 10.0
+icp:                       # the point-to-plane ICP baseline (tracker.method=icp)
+  max_correspondence: 0.015
+  iterations: 20
+  convergence: 0.0001
+  model_voxel: 0.003
+  normal_radius: 0.003
+  max_normal_angle: 30.0
+  max_model_points: 20000
+  model_rebuild_every: 1
+  min_points: 50
+  kernel: huber
+  kernel_scale: 0.005
+  min_inlier_ratio: 0.3

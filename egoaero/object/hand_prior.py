@@ -1,0 +1,77 @@
+"""The hand as a motion prior for a grasped object.
+
+While the hand carries the object, the object moves rigidly with the palm. Across a stretch where the object is
+hidden (the other forearm passing in front) or turns to views the memory pool has never seen, the palm's rigid
+motion from the hand estimator predicts where the object went — a starting point for the pose graph, never a
+result by itself: the frame is accepted only if its own depth agrees with the object field there.
+
+The palm's rigid motion is the Kabsch fit between its five rigid keypoints (wrist and the four finger MCPs) at
+two frames, in the camera frame; a per-sequence depth bias of the estimator cancels in that relative motion.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from egoaero.geometry import se3, so3
+from egoaero.geometry.align import kabsch
+
+PALM_KEYPOINTS = (0, 5, 9, 13, 17)  # wrist, index/middle/ring/little MCP (MANO keypoint order)
+
+
+@dataclass(frozen=True)
+class HandPriorConfig:
+    """conf/tracker/default.yaml `hand_prior`."""
+
+    enabled: bool = True
+    window: int = 6                 # recent tracked frames that must show the object moving with the palm
+    carried_deg: float = 8.0        # ... within this rotation ...
+    carried_mm: float = 15.0        # ... and translation of the palm-propagated pose
+    min_motion_mm: float = 10.0     # the palm must have moved this much over the window (else: not informative)
+
+
+class HandMotionPrior:
+    """Palm motion of a hand track and the test of whether the object is being carried."""
+
+    def __init__(self, joints: np.ndarray, valid: np.ndarray, cfg: HandPriorConfig) -> None:
+        """
+        Args:
+            joints: (T,21,3) hand keypoints, camera frame, metres (MANO keypoint order).
+            valid: (T,) bool frames where the estimator found the hand.
+        """
+        self.palm = np.asarray(joints, float)[:, PALM_KEYPOINTS]
+        self.valid = np.asarray(valid, bool) & np.isfinite(self.palm).all(axis=(1, 2))
+        self.cfg = cfg
+
+    def motion(self, a: int, b: int) -> np.ndarray | None:
+        """(4,4) rigid motion of the palm from frame a to frame b, camera frame (p_b = M p_a); None if either
+        frame has no hand."""
+        if not (0 <= a < len(self.valid) and 0 <= b < len(self.valid) and self.valid[a] and self.valid[b]):
+            return None
+        R, t = kabsch(self.palm[a], self.palm[b])
+        return se3.make_pose(R, t)
+
+    def propagate(self, pose: np.ndarray, a: int, b: int) -> np.ndarray | None:
+        """The (4,4) object-to-camera pose at frame b of an object carried from its pose at frame a."""
+        M = self.motion(a, b)
+        return None if M is None else M @ pose
+
+    def carried(self, history: list[tuple[int, np.ndarray]]) -> bool:
+        """Do the recent tracked (frame, object-to-camera pose) pairs show the object moving with the palm?"""
+        cfg = self.cfg
+        recent = history[-cfg.window:]
+        if len(recent) < 2:
+            return False
+        (a, Ta), (b, Tb) = recent[0], recent[-1]
+        M = self.motion(a, b)
+        if M is None:
+            return False
+        palm_shift = float(np.linalg.norm(self.palm[b].mean(axis=0) - self.palm[a].mean(axis=0))) * 1e3
+        if palm_shift < cfg.min_motion_mm:
+            return False
+        pred = M @ Ta
+        deg = float(np.degrees(so3.geodesic_distance(pred[:3, :3], Tb[:3, :3])))
+        mm = float(np.linalg.norm(pred[:3, 3] - Tb[:3, 3])) * 1e3
+        return deg <= cfg.carried_deg and mm <= cfg.carried_mm

@@ -1,0 +1,156 @@
+"""One frame's view of the object: the masked RGB-D region every tracker works on.
+
+The observation is cropped to the object's region (plus a margin) so that a keyframe kept in the memory pool
+costs tens of kilobytes, not a full 640x480 point map: the pool's memory is bounded by its size, not by T.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from egoaero.geometry.camera import depth_to_points_and_normals
+
+
+@dataclass(frozen=True)
+class ObservationConfig:
+    """How a frame's object region is cut out (see conf/tracker/default.yaml `observation`)."""
+
+    margin_px: int = 24          # crop margin around the object mask: room for projective association
+    erode_px: int = 2            # mask erosion before back-projection: mixed depth pixels sit on mask borders
+    hand_dilate_px: int = 3      # hand pixels (and this band around them) never count as object
+    max_depth_jump: float = 0.03  # metres from the region's median depth: bled background/hand pixels
+    sample_points: int = 600     # points per frame the dense pose-graph terms use
+
+
+@dataclass
+class ObjectObservation:
+    """The object region of frame `index`, all arrays in the crop's pixel grid.
+
+    Attributes:
+        index: frame index in the sequence.
+        offset: (row, col) of the crop's top-left pixel in the full image.
+        K: (3,3) intrinsics of the crop (principal point shifted by the offset), pixels.
+        image_size: full image (W, H).
+        gray: (h,w) uint8 grey image of the crop (features).
+        depth: (h,w) float32 depth, metres, 0 = invalid.
+        points: (h,w,3) float32 camera-frame points, metres (zeros where invalid).
+        normals: (h,w,3) float32 camera-frame unit normals facing the camera (zeros where invalid).
+        object_mask: (h,w) bool, the given mask minus hand pixels (silhouette for E_mask).
+        hand_mask: (h,w) bool, hand pixels (occluders: a model point projecting there is not penalised).
+        valid: (h,w) bool, object pixels with valid depth and normal (back-projected observations).
+        sample: (N,) flat indices into the crop of the points the dense terms use (deterministic subsample).
+        area: visible object area, pixels (after removing the hand).
+        depth_ratio: fraction of object pixels with valid depth, 0-1.
+        hand_occlusion: hand pixels touching the object region / (object + those hand pixels), 0-1.
+    """
+
+    index: int
+    offset: tuple[int, int]
+    K: np.ndarray
+    image_size: tuple[int, int]
+    gray: np.ndarray
+    depth: np.ndarray
+    points: np.ndarray
+    normals: np.ndarray
+    object_mask: np.ndarray
+    hand_mask: np.ndarray
+    valid: np.ndarray
+    sample: np.ndarray
+    area: int
+    depth_ratio: float
+    hand_occlusion: float
+    features: object | None = field(default=None, repr=False)  # filled by the coarse stage (FrameFeatures)
+
+    @property
+    def empty(self) -> bool:
+        return self.sample.size == 0
+
+    def sampled_points(self) -> np.ndarray:
+        """(N,3) float64 camera-frame points of the dense subsample, metres."""
+        return self.points.reshape(-1, 3)[self.sample].astype(float)
+
+    def sampled_normals(self) -> np.ndarray:
+        """(N,3) float64 camera-frame normals of the dense subsample."""
+        return self.normals.reshape(-1, 3)[self.sample].astype(float)
+
+    def centroid(self) -> np.ndarray:
+        """(3,) mean of the valid object points, camera frame, metres."""
+        return self.points[self.valid].astype(float).mean(axis=0)
+
+    def nbytes(self) -> int:
+        return sum(a.nbytes for a in (self.gray, self.depth, self.points, self.normals, self.object_mask,
+                                      self.hand_mask, self.valid, self.sample))
+
+
+def _disk(radius: int) -> np.ndarray:
+    return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
+
+
+def empty_observation(index: int, image_size: tuple[int, int], K: np.ndarray) -> ObjectObservation:
+    """An observation without any object pixels (empty or missing mask)."""
+    z2, z3 = np.zeros((0, 0), np.float32), np.zeros((0, 0, 3), np.float32)
+    zb = np.zeros((0, 0), bool)
+    return ObjectObservation(index, (0, 0), np.asarray(K, float), image_size, np.zeros((0, 0), np.uint8), z2, z3,
+                             z3, zb, zb, zb, np.zeros(0, np.int64), 0, 0.0, 0.0)
+
+
+def observe(index: int, rgb: np.ndarray, depth: np.ndarray, K: np.ndarray, object_mask: np.ndarray | None,
+            hand_mask: np.ndarray | None, cfg: ObservationConfig) -> ObjectObservation:
+    """Cut frame `index`'s object region out of the full RGB-D frame.
+
+    Args:
+        rgb: (H,W,3) uint8 colour.
+        depth: (H,W) float depth, metres, 0 = invalid.
+        K: (3,3) full-image intrinsics, pixels.
+        object_mask: (H,W) bool given object mask (None = no object information: an empty observation).
+        hand_mask: (H,W) bool given hand mask, or None.
+    """
+    H, W = depth.shape
+    K = np.asarray(K, float)
+    if object_mask is None or not object_mask.any():
+        return empty_observation(index, (W, H), K)
+    hand = np.zeros((H, W), bool) if hand_mask is None else hand_mask
+    hand_band = cv2.dilate(hand.astype(np.uint8), _disk(cfg.hand_dilate_px)).astype(bool) if hand.any() else hand
+    obj = object_mask & ~hand_band
+    rows, cols = np.nonzero(obj)
+    if rows.size == 0:
+        return empty_observation(index, (W, H), K)
+    r0, r1 = max(rows.min() - cfg.margin_px, 0), min(rows.max() + cfg.margin_px + 1, H)
+    c0, c1 = max(cols.min() - cfg.margin_px, 0), min(cols.max() + cfg.margin_px + 1, W)
+    crop = (slice(r0, r1), slice(c0, c1))
+    Kc = K.copy()
+    Kc[0, 2] -= c0
+    Kc[1, 2] -= r0
+    d = np.ascontiguousarray(depth[crop], dtype=np.float32)
+    o = obj[crop]
+    h = hand[crop]
+    points, normals, normal_ok = depth_to_points_and_normals(d, Kc)
+    core = cv2.erode(o.astype(np.uint8), _disk(cfg.erode_px)).astype(bool) if cfg.erode_px > 0 else o
+    depth_ok = d > 0
+    valid = core & depth_ok & normal_ok
+    if valid.any():
+        # Hand or background pixels bleeding into a ragged mask sit at other depths than the object body.
+        median = np.median(d[valid])
+        valid &= np.abs(d - median) < cfg.max_depth_jump
+    area = int(o.sum())
+    depth_ratio = float((o & depth_ok).sum() / max(area, 1))
+    touching = h & cv2.dilate(o.astype(np.uint8), _disk(cfg.margin_px // 2)).astype(bool)
+    hand_occlusion = float(touching.sum() / max(area + touching.sum(), 1))
+    flat = np.flatnonzero(valid.ravel())
+    if flat.size > cfg.sample_points:
+        # Even stride over the valid pixels: deterministic and spatially uniform.
+        flat = flat[np.linspace(0, flat.size - 1, cfg.sample_points).round().astype(np.int64)]
+    gray = cv2.cvtColor(np.ascontiguousarray(rgb[crop]), cv2.COLOR_RGB2GRAY)
+    return ObjectObservation(index, (int(r0), int(c0)), Kc, (W, H), gray, d, points.astype(np.float32),
+                             normals.astype(np.float32), o, h, valid, flat, area, depth_ratio, hand_occlusion)
+
+
+def canonical_pose(obs: ObjectObservation) -> np.ndarray:
+    """(4,4) object(canonical)-to-camera pose that defines the canonical object frame at its first reliable
+    observation: origin at the visible points' centroid, axes parallel to that frame's camera axes."""
+    T = np.eye(4)
+    T[:3, 3] = obs.centroid()
+    return T

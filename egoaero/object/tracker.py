@@ -1,0 +1,416 @@
+"""Asset-free object tracking: coarse RANSAC pose -> keyframe memory pool -> local pose graph (the paper's method),
+plus the two baselines it is measured against, all behind one `track(obs) -> FrameResult` interface.
+
+    tracker = make_tracker(TrackerConfig(...))
+    for obs in observations:
+        result = tracker.track(obs)
+    results = fill_gaps(results, max_gap)     # offline: hidden stretches interpolated and flagged as such
+"""
+
+from __future__ import annotations
+
+import time
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from typing import Iterator, Protocol
+
+import numpy as np
+
+from egoaero.geometry import se3, so3
+from egoaero.object.coarse import CoarseConfig, CoarseEstimate, FeatureMatcher, FrameFeatures, ransac_pose
+from egoaero.object.hand_prior import HandMotionPrior, HandPriorConfig
+from egoaero.object.icp import IcpConfig, IcpTracker
+from egoaero.object.memory_pool import Keyframe, MemoryPool, MemoryPoolConfig, view_direction
+from egoaero.object.observation import ObjectObservation, ObservationConfig, canonical_pose
+from egoaero.object.pose_graph import FeatureEdge, GraphNode, GraphSolution, PoseGraph, PoseGraphConfig
+from egoaero.object.result import FrameResult, TrackStatus
+from egoaero.object.tsdf import TSDFVolume
+
+METHODS = ("memory_pool", "frame_to_frame", "icp")
+
+
+@dataclass(frozen=True)
+class FieldConfig:
+    """The online TSDF object field Ω (conf/tracker/default.yaml `object_field`)."""
+
+    voxel_size: float = 0.004
+    truncation: float = 0.012
+    extent_factor: float = 2.5     # cube side = this x the first observation's diameter ...
+    min_extent: float = 0.12       # ... clipped to [min_extent, max_extent], metres
+    max_extent: float = 0.45
+    max_dims: int = 112
+    mask_model_points: int = 300   # surface points E_mask projects
+
+
+@dataclass(frozen=True)
+class GateConfig:
+    """What a frame must satisfy to count as tracked (conf/tracker/default.yaml `gates`)."""
+
+    min_points: int = 60           # valid object points below this: LOST (nothing to track)
+    init_min_area: int = 800       # pixels; the canonical frame waits for a reliable first observation
+    init_min_depth_ratio: float = 0.6
+    jump_deg: float = 30.0         # BundleTrack: a pose more than 30 deg / 2 cm from its prediction is rejected
+    jump_mm: float = 20.0
+    min_inlier_ratio: float = 0.3  # fraction of the frame's points on the model surface at the solution
+    min_field_known: float = 0.25  # judge inliers by the field when it knows this share of the points
+    max_residual_mm: float = 6.0
+    reloc_min_inliers: int = 12    # feature inliers a re-localisation needs (no motion prior to check against)
+    reloc_after_frames: int = 3    # frames without a pose after which the motion prior is dropped
+
+
+@dataclass(frozen=True)
+class TrackerConfig:
+    method: str = "memory_pool"
+    observation: ObservationConfig = field(default_factory=ObservationConfig)
+    coarse: CoarseConfig = field(default_factory=CoarseConfig)
+    memory_pool: MemoryPoolConfig = field(default_factory=MemoryPoolConfig)
+    pose_graph: PoseGraphConfig = field(default_factory=PoseGraphConfig)
+    object_field: FieldConfig = field(default_factory=FieldConfig)
+    gates: GateConfig = field(default_factory=GateConfig)
+    icp: IcpConfig = field(default_factory=IcpConfig)
+    hand_prior: HandPriorConfig = field(default_factory=HandPriorConfig)
+    memory_neighbours: int = 2     # E_geo between each memory frame and its nearest-view memory frames (0: none)
+    fill_gaps: bool = True
+    max_gap: int = 30
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise ValueError(f"tracker.method must be one of {', '.join(METHODS)}, got {self.method!r}")
+
+
+class Tracker(Protocol):
+    def track(self, obs: ObjectObservation) -> FrameResult: ...
+
+
+def _jump(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
+    """(degrees, millimetres) between two object-to-camera poses."""
+    return (float(np.degrees(so3.geodesic_distance(a[:3, :3], b[:3, :3]))),
+            float(1e3 * np.linalg.norm(a[:3, 3] - b[:3, 3])))
+
+
+class _MotionModel:
+    """Constant-velocity prediction on object-to-camera poses: T_pred = (T_{t-1} T_{t-2}^-1) T_{t-1}, used only
+    across consecutive tracked frames (after a gap the velocity is unknown)."""
+
+    def __init__(self) -> None:
+        self.last: tuple[int, np.ndarray] | None = None
+        self.velocity: np.ndarray | None = None
+
+    def predict(self, frame: int) -> np.ndarray | None:
+        if self.last is None:
+            return None
+        if self.velocity is None or frame != self.last[0] + 1:
+            return self.last[1]
+        return self.velocity @ self.last[1]
+
+    def update(self, frame: int, pose: np.ndarray) -> None:
+        if self.last is not None and frame == self.last[0] + 1:
+            self.velocity = pose @ se3.inverse(self.last[1])
+        else:
+            self.velocity = None
+        self.last = (frame, pose)
+
+
+class FrameToFrameTracker:
+    """Baseline: the coarse RANSAC pose from matches to the previous tracked frame only, nothing else."""
+
+    def __init__(self, cfg: TrackerConfig) -> None:
+        self.cfg = cfg
+        self.matcher = FeatureMatcher(cfg.coarse)
+        self.rng = np.random.default_rng(cfg.coarse.seed)
+        self.prev: tuple[ObjectObservation, np.ndarray] | None = None
+
+    def track(self, obs: ObjectObservation) -> FrameResult:
+        gates = self.cfg.gates
+        if obs.empty or obs.valid.sum() < gates.min_points:
+            return FrameResult(None, TrackStatus.LOST, reason="no_object")
+        feats = self.matcher.extract(obs)
+        if self.prev is None:
+            pose = canonical_pose(obs)
+            self.prev = (obs, pose)
+            return FrameResult(pose, TrackStatus.INITIALIZED, confidence=1.0)
+        prev_obs, prev_pose = self.prev
+        est = _ransac_against(self.matcher, feats, [(self.matcher.extract(prev_obs), prev_pose)], self.cfg.coarse,
+                              self.rng)[0]
+        if est.pose is None:
+            return FrameResult(None, TrackStatus.REJECTED, matches=est.matches, reason="no_consensus")
+        self.prev = (obs, est.pose)
+        return FrameResult(est.pose, TrackStatus.TRACKED, inlier_ratio=est.inliers / max(est.matches, 1),
+                           confidence=est.inliers / max(est.matches, 1), matches=est.matches)
+
+
+def _ransac_against(matcher: FeatureMatcher, feats: FrameFeatures, references: list[tuple[FrameFeatures, np.ndarray]],
+                    cfg: CoarseConfig, rng: np.random.Generator
+                    ) -> tuple[CoarseEstimate, list[np.ndarray]]:
+    """RANSAC for the current pose from matches to reference frames with known object-to-camera poses.
+
+    Returns the estimate and, per reference, the (P,2) match index pairs (current, reference)."""
+    cams, cam_n, objs, obj_n, pairs = [], [], [], [], []
+    for ref, pose in references:
+        idx = matcher.match(feats, ref)
+        pairs.append(idx)
+        if len(idx) == 0:
+            continue
+        x, n = ref.in_object_frame(pose)
+        cams.append(feats.points[idx[:, 0]])
+        cam_n.append(feats.normals[idx[:, 0]])
+        objs.append(x[idx[:, 1]])
+        obj_n.append(n[idx[:, 1]])
+    if not cams:
+        return CoarseEstimate(None, 0, 0), pairs
+    est = ransac_pose(np.concatenate(cams), np.concatenate(cam_n), np.concatenate(objs), np.concatenate(obj_n),
+                      cfg, rng)
+    return est, pairs
+
+
+class MemoryPoolTracker:
+    """The paper's tracker: coarse RANSAC pose, keyframe memory pool, local pose graph with the TSDF field.
+
+    With a hand track (`hand`), a grasped object hidden or turned to unseen views is re-acquired from the palm's
+    motion as well as from the pool."""
+
+    def __init__(self, cfg: TrackerConfig, hand: HandMotionPrior | None = None) -> None:
+        self.cfg = cfg
+        self.hand = hand
+        self.history: list[tuple[int, np.ndarray]] = []  # recent observed (frame, pose), bounded
+        self.matcher = FeatureMatcher(cfg.coarse)
+        self.rng = np.random.default_rng(cfg.coarse.seed)
+        self.pool = MemoryPool(cfg.memory_pool)
+        self.graph = PoseGraph(cfg.pose_graph)
+        self.field: TSDFVolume | None = None
+        self.model_points: np.ndarray | None = None
+        self.motion = _MotionModel()
+        self.prev: tuple[ObjectObservation, np.ndarray] | None = None  # last tracked frame
+        self.timing: dict[str, float] = {}  # wall seconds per part of the method, summed over frames
+
+    @contextmanager
+    def _timed(self, part: str) -> Iterator[None]:
+        t0 = time.perf_counter()
+        yield
+        self.timing[part] = self.timing.get(part, 0.0) + time.perf_counter() - t0
+
+    # -- the algorithm -----------------------------------------------------------------------------------------
+
+    def track(self, obs: ObjectObservation) -> FrameResult:
+        gates = self.cfg.gates
+        if obs.empty or obs.valid.sum() < gates.min_points:
+            return FrameResult(None, TrackStatus.LOST, reason="no_object")
+        if self.field is None:
+            return self._initialize(obs)
+        with self._timed("features"):
+            feats = self.matcher.extract(obs)
+        assert self.motion.last is not None
+        gap = obs.index - self.motion.last[0]  # frames since the last observed pose
+        predicted = self.motion.predict(obs.index)
+        # After more than a short loss the object may be anywhere: match against the whole pool, trust no prior.
+        relocalizing = gap > gates.reloc_after_frames
+        with self._timed("coarse"):
+            coarse, references = self._coarse(obs, feats, None if relocalizing else predicted, relocalizing)
+        carried = self._hand_prediction(obs.index) if gap > 1 else None
+        if relocalizing and coarse.inliers < gates.reloc_min_inliers:
+            coarse = CoarseEstimate(None, coarse.inliers, coarse.matches)
+            if carried is None:
+                return FrameResult(None, TrackStatus.REJECTED, matches=coarse.matches, reason="no_relocalization")
+        if carried is not None:
+            predicted = carried  # the palm knows better than constant velocity where a carried object went
+        starts = [coarse.pose] if coarse.pose is not None else []
+        if carried is not None:
+            starts.append(carried)
+        if carried is None and not relocalizing and (
+                coarse.pose is None or not self._within_jump(coarse.pose, predicted, gap)):
+            # No feature consensus, or one far from the motion prediction (repeated texture, a symmetric view):
+            # the dense terms decide from the prediction too.
+            starts.append(predicted)
+        best, reason = None, ""
+        for initial in starts:
+            with self._timed("select"):
+                memory = self.pool.select(obs, initial)
+            with self._timed("pose_graph"):
+                solution = self._optimize(obs, feats, initial, memory, references)
+            pose = solution.poses[0]
+            residual, inliers = solution.geo_rms_mm, self._inlier_ratio(solution)
+            reason = self._check(pose, predicted, residual, inliers, gap,
+                                 relocalizing and not (carried is not None and initial is carried))
+            if not reason and (best is None or inliers > best[3]):
+                best = (memory, solution, residual, inliers)
+        if best is None:
+            return FrameResult(None, TrackStatus.REJECTED, residual, inliers, matches=coarse.matches, reason=reason)
+        memory, solution, residual, inliers = best
+        pose = solution.poses[0]
+        for kf, refined in zip(memory, solution.poses[1:]):
+            if not kf.fixed:
+                kf.pose = refined  # memory frames' refined poses are written back
+        with self._timed("memory_update"):
+            self._remember(obs, feats, pose)
+        status = TrackStatus.RELOCALIZED if relocalizing else TrackStatus.TRACKED
+        self._observed(obs.index, pose)
+        self.prev = (obs, pose)
+        return FrameResult(pose, status, residual, inliers, confidence=self._confidence(residual, inliers),
+                           matches=coarse.matches)
+
+    def _initialize(self, obs: ObjectObservation) -> FrameResult:
+        """Define the canonical frame at the first reliable observation and start the pool and field there."""
+        gates, fcfg = self.cfg.gates, self.cfg.object_field
+        if obs.area < gates.init_min_area or obs.depth_ratio < gates.init_min_depth_ratio:
+            return FrameResult(None, TrackStatus.LOST, reason="not_initialized")
+        pose = canonical_pose(obs)
+        pts = obs.points[obs.valid].astype(float) - pose[:3, 3]
+        diameter = 2.0 * float(np.percentile(np.linalg.norm(pts, axis=1), 98))
+        extent = float(np.clip(fcfg.extent_factor * diameter, fcfg.min_extent, fcfg.max_extent))
+        # The visible surface is the object's front: centre the volume half a diameter behind it, along the
+        # viewing ray (canonical axes are this frame's camera axes).
+        center = 0.5 * diameter * pose[:3, 3] / np.linalg.norm(pose[:3, 3])
+        self.field = TSDFVolume.around(center, extent, fcfg.voxel_size, fcfg.truncation, max_dims=fcfg.max_dims)
+        feats = self.matcher.extract(obs)
+        self._remember(obs, feats, pose, force=True)
+        self._observed(obs.index, pose)
+        self.prev = (obs, pose)
+        return FrameResult(pose, TrackStatus.INITIALIZED, 0.0, 1.0, confidence=1.0, matches=len(feats))
+
+    def _coarse(self, obs: ObjectObservation, feats: FrameFeatures, predicted: np.ndarray | None,
+                relocalizing: bool) -> tuple[CoarseEstimate, list[tuple[Keyframe | None, np.ndarray]]]:
+        """T̃_t from matches to the previous frame and to memory keyframes (all of them when re-localising)."""
+        if relocalizing or predicted is None:
+            candidates = list(self.pool.keyframes)
+        else:
+            candidates = self.pool.select(obs, predicted)
+        refs: list[tuple[FrameFeatures, np.ndarray]] = [(k.features, k.pose) for k in candidates]
+        owners: list[Keyframe | None] = list(candidates)
+        if self.prev is not None and not relocalizing:
+            refs.append((self.matcher.extract(self.prev[0]), self.prev[1]))
+            owners.append(None)
+        est, pairs = _ransac_against(self.matcher, feats, refs, self.cfg.coarse, self.rng)
+        return est, list(zip(owners, pairs))
+
+    def _optimize(self, obs: ObjectObservation, feats: FrameFeatures, initial: np.ndarray, memory: list[Keyframe],
+                  references: list[tuple[Keyframe | None, np.ndarray]]) -> GraphSolution:
+        nodes = [GraphNode(obs, initial)] + [GraphNode(k.obs, k.pose, fixed=k.fixed) for k in memory]
+        index = {k.frame: n for n, k in enumerate(memory, start=1)}
+        edges: list[FeatureEdge] = []
+        tol = 2.0 * self.cfg.gates.jump_mm * 1e-3
+        for owner, idx in references:
+            if owner is None or owner.frame not in index or len(idx) == 0:
+                continue
+            # Only matches consistent with the initial pose enter the graph (RANSAC's outliers stay out).
+            x_cur = se3.transform_points(se3.inverse(initial), feats.points[idx[:, 0]])
+            x_ref, _ = owner.features.in_object_frame(owner.pose)
+            ok = np.linalg.norm(x_cur - x_ref[idx[:, 1]], axis=1) < min(tol, 0.01)
+            if ok.any():
+                edges.append(FeatureEdge(0, index[owner.frame], feats.points[idx[ok, 0]],
+                                         owner.features.points[idx[ok, 1]]))
+        for (a, b), (pa, pb) in self.pool.pair_matches.items():
+            if a in index and b in index:
+                edges.append(FeatureEdge(index[a], index[b], pa, pb))
+        n = len(nodes)
+        geo_pairs = [(0, k) for k in range(1, n)] + [(k, 0) for k in range(1, n)]
+        if self.cfg.memory_neighbours > 0 and n > 2:
+            views = np.stack([view_direction(node.pose) for node in nodes[1:]])
+            angle = np.arccos(np.clip(views @ views.T, -1.0, 1.0))
+            np.fill_diagonal(angle, np.inf)
+            near = np.argsort(angle, axis=1)[:, : self.cfg.memory_neighbours]
+            links = {tuple(sorted((a + 1, int(b) + 1))) for a in range(n - 1) for b in near[a]}
+            geo_pairs += [(a, b) for a, b in sorted(links)] + [(b, a) for a, b in sorted(links)]
+        return self.graph.optimize(nodes, edges, geo_pairs, self.field, self.model_points)
+
+    def _observed(self, frame: int, pose: np.ndarray) -> None:
+        self.motion.update(frame, pose)
+        self.history = (self.history + [(frame, pose)])[-(self.cfg.hand_prior.window + 1):]
+
+    def _hand_prediction(self, frame: int) -> np.ndarray | None:
+        """The last observed pose carried to `frame` by the palm, when the object was moving with the hand."""
+        if self.hand is None or not self.cfg.hand_prior.enabled or not self.hand.carried(self.history):
+            return None
+        last, pose = self.history[-1]
+        return self.hand.propagate(pose, last, frame)
+
+    def _inlier_ratio(self, solution: GraphSolution) -> float:
+        """The share of the current frame's points that agree with the model: judged by the field where it knows
+        the space around them (a new view of unseen surface is neutral, not a failure), else by the memory frames'
+        depth."""
+        if solution.field_known >= self.cfg.gates.min_field_known:
+            return solution.field_inliers
+        return solution.geo_support
+
+    def _within_jump(self, pose: np.ndarray, predicted: np.ndarray | None, gap: int) -> bool:
+        """The pose-jump gate: at most jump_deg / jump_mm from the motion prediction per elapsed frame."""
+        if predicted is None:
+            return True
+        deg, mm = _jump(pose, predicted)
+        return deg <= self.cfg.gates.jump_deg * gap and mm <= self.cfg.gates.jump_mm * gap
+
+    def _check(self, pose: np.ndarray, predicted: np.ndarray | None, residual: float, inliers: float, gap: int,
+               relocalizing: bool) -> str:
+        """Tracking-loss checks (too little of the frame on the model, high residual) and, while tracking, the
+        pose-jump gate: a frame failing them is flagged, never guessed. Returns the failed check ("" = passed)."""
+        gates = self.cfg.gates
+        if inliers < gates.min_inlier_ratio:
+            return "low_inliers"
+        if not np.isfinite(residual) or residual > gates.max_residual_mm:
+            return "high_residual"
+        if not relocalizing and not self._within_jump(pose, predicted, gap):
+            return "pose_jump"
+        return ""
+
+    def _remember(self, obs: ObjectObservation, feats: FrameFeatures, pose: np.ndarray, force: bool = False) -> None:
+        """Memory update: insert the frame when it is good and shows new views; fuse it into the field."""
+        quality = self.pool.quality(obs, pose)
+        if not (force or self.pool.should_insert(quality, pose)):
+            return
+        self.pool.insert(Keyframe(obs.index, obs, feats, pose, quality, fixed=force), self.matcher)
+        assert self.field is not None
+        self.field.integrate(obs.depth, obs.K, pose, obs.object_mask, obs.hand_mask)
+        self.model_points, _ = self.field.surface_points(self.cfg.object_field.mask_model_points)
+
+    def _confidence(self, residual: float, inliers: float) -> float:
+        return float(np.clip(inliers * (1.0 - residual / self.cfg.gates.max_residual_mm), 0.0, 1.0))
+
+
+class IcpBaseline:
+    """Baseline: point-to-plane ICP frame-to-model (egoaero.object.icp) behind the same interface."""
+
+    def __init__(self, cfg: TrackerConfig) -> None:
+        self._icp = IcpTracker(cfg.icp)
+
+    def track(self, obs: ObjectObservation) -> FrameResult:
+        return self._icp.track(obs)
+
+
+def make_tracker(cfg: TrackerConfig, hand: HandMotionPrior | None = None) -> Tracker:
+    """The tracker `tracker.method` names (only the memory-pool method uses a hand track)."""
+    if cfg.method == "memory_pool":
+        return MemoryPoolTracker(cfg, hand)
+    return FrameToFrameTracker(cfg) if cfg.method == "frame_to_frame" else IcpBaseline(cfg)
+
+
+def fill_gaps(results: list[FrameResult], max_gap: int, hand: HandMotionPrior | None = None,
+              carried_deg: float = 15.0, carried_mm: float = 30.0) -> list[FrameResult]:
+    """Offline: frames without a pose between two observed frames at most `max_gap` apart get an interpolated
+    pose, with status INTERPOLATED (so nothing downstream mistakes them for observations). When the palm's motion
+    carries the pose at one end to the other end within (carried_deg, carried_mm), the object rode in the hand:
+    the gap follows the palm (forward from one end, backward from the other, blended); otherwise the SE(3)
+    interpolation of the two poses. Frames before the first or after the last observed frame stay without a pose.
+    """
+    out = list(results)
+    observed = [t for t, r in enumerate(results) if r.status.observed]
+    for a, b in zip(observed[:-1], observed[1:]):
+        if not 1 < b - a <= max_gap + 1:
+            continue
+        Ta, Tb = results[a].pose, results[b].pose
+        assert Ta is not None and Tb is not None
+        follow = False
+        if hand is not None:
+            end = hand.propagate(Ta, a, b)
+            if end is not None:
+                deg, mm = _jump(end, Tb)
+                follow = deg <= carried_deg and mm <= carried_mm
+        for t in range(a + 1, b):
+            s = (t - a) / (b - a)
+            pose = se3.interpolate(Ta, Tb, s)
+            if follow:
+                fwd, bwd = hand.propagate(Ta, a, t), hand.propagate(Tb, b, t)  # type: ignore[union-attr]
+                if fwd is not None and bwd is not None:
+                    pose = se3.interpolate(fwd, bwd, s)
+            r = results[t]
+            out[t] = FrameResult(pose, TrackStatus.INTERPOLATED, r.residual_mm, r.inlier_ratio, 0.0, r.matches,
+                                 r.reason)
+    return out

@@ -1,0 +1,137 @@
+"""Stage `track_object`: the object's 6-DoF trajectory without a CAD model (egoaero.object.tracker).
+
+Inputs: RGB-D and the object and hand masks (the given masks until a segmentation stage exists).
+Outputs (egoaero.pipeline.outputs): poses, validity and status per frame, diagnostics, the keyframe memory pool
+and the fused object field and cloud for the reconstruction stage.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+
+from egoaero.cli_support import progress_printer
+from egoaero.config import ConfigError, build
+from egoaero.io import Sequence, SequenceError, atomic_save_npy, atomic_save_npz, iter_frames
+from egoaero.object.hand_prior import HandMotionPrior
+from egoaero.object.observation import observe
+from egoaero.object.result import REASONS, FrameResult, TrackStatus
+from egoaero.object.tracker import MemoryPoolTracker, TrackerConfig, fill_gaps, make_tracker
+from egoaero.pipeline import outputs
+from egoaero.pipeline.stage import Stage, StageContext
+
+
+def tracker_config(params: dict[str, Any]) -> TrackerConfig:
+    """The `tracker` section of params as a TrackerConfig (every key required, types checked)."""
+    if "tracker" not in params:
+        raise ConfigError("params: section 'tracker' is missing")
+    return build(TrackerConfig, params["tracker"], "tracker")
+
+
+@dataclass
+class TrackingOutput:
+    """A tracked sequence.
+
+    Attributes:
+        poses: (T,4,4) object(canonical)-to-camera, metres; NaN for frames without a pose.
+        status: (T,) int8 TrackStatus.
+        residual_mm, inlier_ratio, confidence: (T,) float per-frame diagnostics.
+        matches: (T,) int feature correspondences behind each coarse pose.
+        reason: (T,) int8 index into egoaero.object.result.REASONS of why a frame has no pose (-1: it has one).
+        keyframes: frames (P,), poses (P,4,4), quality (P,) of the memory pool (empty for the baselines).
+        field: the TSDF arrays (TSDFVolume.to_arrays) or None; cloud: points, normals (N,3) canonical frame.
+        seconds: wall seconds per part of the work (read, observe, and the tracker's own parts).
+    """
+
+    poses: np.ndarray
+    status: np.ndarray
+    residual_mm: np.ndarray
+    inlier_ratio: np.ndarray
+    confidence: np.ndarray
+    matches: np.ndarray
+    reason: np.ndarray
+    keyframes: dict[str, np.ndarray]
+    field: dict[str, np.ndarray] | None
+    cloud: dict[str, np.ndarray] | None
+    seconds: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def valid(self) -> np.ndarray:
+        return np.isin(self.status, [s.value for s in TrackStatus if s.has_pose])
+
+
+def track_sequence(seq: Sequence, cfg: TrackerConfig, progress: Callable[[int, int], None] | None = None
+                   ) -> TrackingOutput:
+    """Track the object through every frame of a sequence (needs masks/object; masks/hand is optional)."""
+    if not seq.has_masks("object"):
+        raise SequenceError(seq.path / "masks" / "object",
+                            "track_object needs object masks (masks/object/<stem>.png) until a segment stage exists")
+    est = seq.hand_estimates() if cfg.hand_prior.enabled else None
+    hand = None if est is None else HandMotionPrior(est.joints, est.valid, cfg.hand_prior)
+    tracker = make_tracker(cfg, hand)
+    results: list[FrameResult] = []
+    seconds = {"read": 0.0, "observe": 0.0, "track": 0.0}
+    T = seq.num_frames
+    t_read = time.perf_counter()
+    for frame in iter_frames(seq):
+        t0 = time.perf_counter()
+        seconds["read"] += t0 - t_read
+        obs = observe(frame.index, frame.rgb, frame.depth, seq.K, frame.object_mask, frame.hand_mask,
+                      cfg.observation)
+        t1 = time.perf_counter()
+        results.append(tracker.track(obs))
+        t_read = time.perf_counter()
+        seconds["observe"] += t1 - t0
+        seconds["track"] += t_read - t1
+        if progress is not None:
+            progress(frame.index + 1, T)
+    if cfg.fill_gaps:
+        results = fill_gaps(results, cfg.max_gap, hand)
+    poses = np.full((T, 4, 4), np.nan)
+    for t, r in enumerate(results):
+        if r.pose is not None:
+            poses[t] = r.pose
+    keyframes = {"frames": np.zeros(0, np.int64), "poses": np.zeros((0, 4, 4)), "quality": np.zeros(0)}
+    field_arrays = cloud = None
+    if isinstance(tracker, MemoryPoolTracker):
+        kfs = tracker.pool.keyframes
+        if kfs:
+            keyframes = {"frames": np.array([k.frame for k in kfs]), "poses": np.stack([k.pose for k in kfs]),
+                         "quality": np.array([k.quality for k in kfs])}
+        if tracker.field is not None:
+            field_arrays = tracker.field.to_arrays()
+            points, normals = tracker.field.surface_points(50000)
+            cloud = {"points": points, "normals": normals}
+        seconds.update({f"track.{k}": v for k, v in tracker.timing.items()})
+    return TrackingOutput(
+        poses=poses, status=np.array([r.status.value for r in results], np.int8),
+        residual_mm=np.array([r.residual_mm for r in results]), inlier_ratio=np.array([r.inlier_ratio for r in results]),
+        confidence=np.array([r.confidence for r in results]), matches=np.array([r.matches for r in results]),
+        reason=np.array([REASONS.index(r.reason) if r.reason else -1 for r in results], np.int8),
+        keyframes=keyframes, field=field_arrays, cloud=cloud, seconds={k: round(v, 3) for k, v in seconds.items()})
+
+
+def _track_object(ctx: StageContext) -> dict[str, Any]:
+    cfg = tracker_config(ctx.params)
+    seq = Sequence.open(ctx.sequence)
+    out = track_sequence(seq, cfg, progress_printer("track_object"))
+    atomic_save_npy(ctx.output(outputs.OBJECT_POSES), out.poses)
+    atomic_save_npy(ctx.output(outputs.OBJECT_VALID), out.valid)
+    atomic_save_npy(ctx.output(outputs.OBJECT_STATUS), out.status)
+    atomic_save_npz(ctx.output(outputs.OBJECT_TRACK_REPORT), residual_mm=out.residual_mm,
+                    inlier_ratio=out.inlier_ratio, confidence=out.confidence, matches=out.matches,
+                    reason=out.reason)
+    atomic_save_npz(ctx.output(outputs.OBJECT_KEYFRAMES), **out.keyframes)
+    if out.field is not None:
+        atomic_save_npz(ctx.output(outputs.OBJECT_FIELD), **out.field)
+    if out.cloud is not None:
+        atomic_save_npz(ctx.output(outputs.OBJECT_CLOUD), **out.cloud)
+    counts = {s.name.lower(): int((out.status == s.value).sum()) for s in TrackStatus}
+    return {"frames": seq.num_frames, "method": cfg.method, "status": counts, "keyframes": len(out.keyframes["frames"]),
+            "seconds_by_part": out.seconds}
+
+
+TRACK_OBJECT = Stage("track_object", _track_object)
