@@ -96,6 +96,7 @@ tracker:
     inlier_mm: 5.0
     normal_deg: 30.0
     min_inliers: 8
+    min_inlier_fraction: 0.25
     seed: 0
   memory_pool:
     alpha_v: 1.0
@@ -111,7 +112,7 @@ tracker:
     top_k: 8
     max_keyframes: 40
     overlap_depth_mm: 15.0
-    match_consistency_mm: 10.0
+    match_consistency_mm: 5.0
   pose_graph:
     weights:
       feat: 1.0
@@ -154,6 +155,9 @@ tracker:
     max_residual_mm: 6.0
     reloc_min_inliers: 12
     reloc_after_frames: 3
+    still_deg: 1.0
+    still_mm: 2.0
+    tie_inliers: 0.03
   hand_prior:
     enabled: true
     window: 6

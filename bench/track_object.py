@@ -3,7 +3,8 @@
 Prints JSON: per method and mode (clean / hard) the metrics contract's object block averaged over the sequences
 (rot_err_deg_mean, trans_err_mm_mean, add_auc, adds_auc, add_mean_mm), frames/s, where the time goes, peak RSS,
 the per-sequence rows and, for --hard sequences, how many frames after the occluder leaves the tracker needs to be
-back within 2 deg / 5 mm (recovery_frames; it must then stay there for `--settle` frames).
+back within 2 deg / 5 mm (recovery_frames) and within 5 mm ADD-S (recovery_frames_adds5mm); it must then stay
+there for `--settle` frames.
 
 Each (method, sequence) runs in its own process (`egoaero run ... --until track_object` then `egoaero eval`), so
 peak RSS is that of the stage alone. Sequences are generated once into --data and reused.
@@ -52,9 +53,12 @@ def _sequence(data: Path, name: str, motion: str, hard: bool, seed: int, frames:
     return path
 
 
-def _errors(seq: Path, run: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per-frame rotation (deg) and translation (mm) errors after the score's first-frame alignment, and the
-    ground-truth visibility."""
+def _errors(seq: Path, run: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Per-frame rotation (deg), translation (mm) and ADD-S (mm) errors after the score's first-frame alignment,
+    and the ground-truth visibility."""
+    import trimesh
+
+    from egoaero.metrics.object import adds_distances
     from egoaero.geometry import se3
     from egoaero.io import Sequence
     from egoaero.metrics.object import rotation_errors_deg, translation_errors_m
@@ -69,17 +73,18 @@ def _errors(seq: Path, run: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     safe = np.where(valid[:, None, None], aligned, gt)
     rot = np.where(valid, rotation_errors_deg(safe, gt), np.inf)
     trans = np.where(valid, translation_errors_m(safe, gt) * 1e3, np.inf)
-    return rot, trans, gt_seq.gt.load("object_visibility")
+    points = trimesh.load(str(gt_seq.gt.object_mesh), force="mesh").sample(500, seed=0)
+    adds = np.where(valid, adds_distances(safe, gt, np.asarray(points)) * 1e3, np.inf)
+    return rot, trans, adds, gt_seq.gt.load("object_visibility")
 
 
-def _recovery(rot: np.ndarray, trans: np.ndarray, visibility: np.ndarray, settle: int) -> int | None:
-    """Frames after the object reappears from its (first) full occlusion until the error is within 2 deg / 5 mm
-    and stays there for `settle` frames; None without an occlusion; the remaining length if it never recovers."""
+def _recovery(ok: np.ndarray, visibility: np.ndarray, settle: int) -> int | None:
+    """Frames after the object reappears from its (first) full occlusion until `ok` (per-frame bool: error
+    within the bound) holds for `settle` frames; None without an occlusion; the remaining length if never."""
     hidden = np.flatnonzero(visibility < 0.01)
     if hidden.size == 0:
         return None
     back = int(hidden[np.argmax(np.diff(np.r_[hidden, 10**9]) > 1)]) + 1  # end of the first hidden run
-    ok = (rot <= 2.0) & (trans <= 5.0)
     for k in range(back, len(ok)):
         if ok[k:k + settle].all():
             return k - back
@@ -119,12 +124,14 @@ def main() -> None:
                       *overrides])
                 metrics = json.loads((run / "metrics.json").read_text())
                 record = json.loads((run / "track_object" / "stage.json").read_text())
-                rot, trans, vis = _errors(seq, run)
+                rot, trans, adds, vis = _errors(seq, run)
                 row = {"sequence": seq.name, **metrics["object"], "fps": record.get("fps"),
                        "peak_rss_mb": round(rss, 1), "status": record.get("status"),
                        "seconds_by_part": record.get("seconds_by_part")}
                 if mode == "hard":
-                    row["recovery_frames"] = _recovery(rot, trans, vis, args.settle)
+                    row["recovery_frames"] = _recovery((rot <= 2.0) & (trans <= 5.0), vis, args.settle)
+                    # symmetric objects (bottle, can, jar, ball) have spins no observation pins down: ADD-S too
+                    row["recovery_frames_adds5mm"] = _recovery(adds <= 5.0, vis, args.settle)
                 rows.append(row)
                 print(json.dumps({"method": method, **row}), file=sys.stderr, flush=True)
             summary = {k: _mean(rows, k) for k in ("rot_err_deg_mean", "trans_err_mm_mean", "add_auc", "adds_auc",
@@ -139,6 +146,9 @@ def main() -> None:
             if mode == "hard":
                 rec = [r["recovery_frames"] for r in rows if r.get("recovery_frames") is not None]
                 summary["recovery_frames_max"] = max(rec) if rec else None
+                rec = [r["recovery_frames_adds5mm"] for r in rows if r.get("recovery_frames_adds5mm") is not None]
+                summary["recovery_frames_adds5mm_max"] = max(rec) if rec else None
+                summary["recovery_frames_adds5mm_median"] = float(np.median(rec)) if rec else None
             report["methods"][method][mode] = {"summary": summary, "sequences": rows}
     json.dump(report, sys.stdout, indent=1)
     print()

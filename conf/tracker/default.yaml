@@ -18,6 +18,7 @@ coarse:
   inlier_mm: 5.0
   normal_deg: 30.0
   min_inliers: 8
+  min_inlier_fraction: 0.25
   seed: 0
 memory_pool:
   alpha_v: 1.0
@@ -33,7 +34,7 @@ memory_pool:
   top_k: 8
   max_keyframes: 40
   overlap_depth_mm: 15.0
-  match_consistency_mm: 10.0
+  match_consistency_mm: 5.0
 pose_graph:
   weights: {feat: 1.0, geo: 1.0, sdf: 0.5, mask: 0.05, pose: 0.01}
   kernel: huber
@@ -71,6 +72,9 @@ gates:
   max_residual_mm: 6.0
   reloc_min_inliers: 12
   reloc_after_frames: 3
+  still_deg: 1.0
+  still_mm: 2.0
+  tie_inliers: 0.03
 hand_prior:                # a grasped object follows the palm (hand/estimates.npz) across hidden stretches
   enabled: true
   window: 6

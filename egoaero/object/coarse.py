@@ -28,6 +28,8 @@ class CoarseConfig:
     inlier_mm: float = 5.0        # BundleTrack: 5 mm
     normal_deg: float = 30.0      # BundleTrack: 30 degrees
     min_inliers: int = 8
+    min_inlier_fraction: float = 0.25  # of the matches: on a featureless or symmetric surface random matches can
+                                       # still fit a rigid motion, but only a small share of them
     seed: int = 0
 
 
@@ -152,7 +154,8 @@ def ransac_pose(camera_points: np.ndarray, camera_normals: np.ndarray, object_po
     counts = inlier.sum(axis=1)
     score = counts - np.where(inlier, residual / tol, 0.0).sum(axis=1) * 1e-3  # ties: tighter fit wins
     best = int(np.argmax(score))
-    if counts[best] < cfg.min_inliers:
+    needed = max(cfg.min_inliers, int(np.ceil(cfg.min_inlier_fraction * n)))
+    if counts[best] < needed:
         return CoarseEstimate(None, int(counts[best]), n)
     mask = inlier[best]
     T = make_pose(R[best], t[best])
@@ -162,7 +165,7 @@ def ransac_pose(camera_points: np.ndarray, camera_normals: np.ndarray, object_po
         res = np.linalg.norm(object_points @ R_fit.T + t_fit - camera_points, axis=1)
         n_ok = np.einsum("ij,nj,ni->n", R_fit, object_normals, camera_normals) > cos_tol
         new_mask = (res < tol) & n_ok
-        if new_mask.sum() < cfg.min_inliers:
+        if new_mask.sum() < needed:
             break
         mask = new_mask
     return CoarseEstimate(T, int(mask.sum()), n)

@@ -36,7 +36,7 @@ class MemoryPoolConfig:
     top_k: int = 8
     max_keyframes: int = 40
     overlap_depth_mm: float = 15.0
-    match_consistency_mm: float = 10.0  # cached keyframe-keyframe matches must agree with the poses this well
+    match_consistency_mm: float = 5.0  # cached keyframe-keyframe matches must agree with the poses this well
 
 
 @dataclass
@@ -176,5 +176,5 @@ class MemoryPool:
         if not self.keyframes:
             return []
         scores = self.selection_scores(obs, coarse_pose)
-        order = np.argsort(-scores, kind="stable")[: (k or self.cfg.top_k)]
+        order = np.argsort(-scores, kind="stable")[: (self.cfg.top_k if k is None else k)]
         return [self.keyframes[i] for i in order]

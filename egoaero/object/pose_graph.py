@@ -55,7 +55,7 @@ class PoseGraphConfig:
     geo_normal_deg: float = 45.0   # ... nor pairs whose normals disagree (BundleTrack 20-45 deg)
     iterations: int = 6
     memory_stride: int = 2         # E_geo between two memory frames uses every n-th sampled point
-    damping: float = 1e-4          # Levenberg-style diagonal damping of the normal equations
+    damping: float = 1e-4          # Levenberg-style diagonal damping of the (Jacobi-scaled) normal equations
     max_step_deg: float = 10.0     # per-iteration step clamp: guards Gauss-Newton against a bad linearisation
     max_step_mm: float = 20.0
     stop_deg: float = 0.01
@@ -157,7 +157,7 @@ def silhouette_distance(obs: ObjectObservation) -> tuple[np.ndarray, np.ndarray]
     """Distance (h,w) float32, pixels, from each crop pixel to the nearest pixel that may show the object (object
     mask or hand mask, the hand being an occluder), and its (h,w,2) image gradient (d/du, d/dv)."""
     allowed = obs.object_mask | obs.hand_mask
-    dist = cv2.distanceTransform((~allowed).astype(np.uint8), cv2.DIST_L2, 3)
+    dist = cv2.distanceTransform((~allowed).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
     gv, gu = np.gradient(dist)
     return dist, np.stack([gu, gv], axis=-1).astype(np.float32)
 
@@ -210,11 +210,8 @@ class PoseGraph:
             idx = np.flatnonzero(np.repeat(free, 6))
             if idx.size == 0:
                 break
-            Hf = H[np.ix_(idx, idx)]
-            Hf = Hf + np.diag(cfg.damping * np.diag(Hf) + 1e-9)
-            try:
-                step = np.linalg.solve(Hf, -g[idx])
-            except np.linalg.LinAlgError:
+            step = self._solve(H[np.ix_(idx, idx)], g[idx])
+            if step is None:
                 break
             dxi = np.zeros(6 * N)
             dxi[idx] = step
@@ -414,6 +411,16 @@ class PoseGraph:
                 g[a:a + 6] += grad[:6]
                 g[b:b + 6] += grad[6:]
         return float(lam * np.dot(rows.r, rows.r))
+
+    def _solve(self, H: np.ndarray, g: np.ndarray) -> np.ndarray | None:
+        """The damped Gauss-Newton step -H^-1 g, damped on the Jacobi-scaled system so that metres and radians
+        are damped alike."""
+        d = np.sqrt(np.maximum(np.diag(H), 1e-12))
+        Hs = H / d[:, None] / d[None, :] + np.diag(np.full(len(d), self.cfg.damping))
+        try:
+            return np.linalg.solve(Hs, -g / d) / d
+        except np.linalg.LinAlgError:
+            return None
 
     def _clamp(self, dxi: np.ndarray) -> np.ndarray:
         rot = np.linalg.norm(dxi[:, 3:], axis=1, keepdims=True)

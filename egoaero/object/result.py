@@ -40,7 +40,8 @@ class FrameResult:
         inlier_ratio: fraction of the frame's dense points within the inlier gate at the solution, 0-1.
         confidence: 0-1 summary used downstream (0 for frames without a pose).
         matches: feature correspondences behind the coarse pose (0 for methods without features).
-        reason: why a frame has no pose ("" otherwise): one of REASONS.
+        reason: why the frame has no pose of its own ("" for observed frames): one of REASONS; an INTERPOLATED
+            frame keeps the reason it was not observed.
     """
 
     pose: np.ndarray | None

@@ -56,6 +56,9 @@ class GateConfig:
     max_residual_mm: float = 6.0
     reloc_min_inliers: int = 12    # feature inliers a re-localisation needs (no motion prior to check against)
     reloc_after_frames: int = 3    # frames without a pose after which the motion prior is dropped
+    still_deg: float = 1.0         # a prediction this close to the last pose is "not moving"
+    still_mm: float = 2.0
+    tie_inliers: float = 0.03      # starts whose solutions fit this equally well: the one nearest the prior wins
 
 
 @dataclass(frozen=True)
@@ -173,6 +176,7 @@ class MemoryPoolTracker:
         self.cfg = cfg
         self.hand = hand
         self.history: list[tuple[int, np.ndarray]] = []  # recent observed (frame, pose), bounded
+        self.carry_ref: tuple[int, np.ndarray] | None = None  # (frame, pose) where the hand started carrying
         self.matcher = FeatureMatcher(cfg.coarse)
         self.rng = np.random.default_rng(cfg.coarse.seed)
         self.pool = MemoryPool(cfg.memory_pool)
@@ -206,36 +210,55 @@ class MemoryPoolTracker:
         relocalizing = gap > gates.reloc_after_frames
         with self._timed("coarse"):
             coarse, references = self._coarse(obs, feats, None if relocalizing else predicted, relocalizing)
-        carried = self._hand_prediction(obs.index) if gap > 1 else None
+        carried = self._hand_prediction(obs.index)
+        recentered = None
         if relocalizing and coarse.inliers < gates.reloc_min_inliers:
             coarse = CoarseEstimate(None, coarse.inliers, coarse.matches)
             if carried is None:
-                return FrameResult(None, TrackStatus.REJECTED, matches=coarse.matches, reason="no_relocalization")
-        if carried is not None:
+                # Last resort without features or hand: the last pose moved to where the object is seen now.
+                # Only a view the field recognises passes the checks (a symmetric or barely turned object).
+                recentered = self._recentered(obs)
+        if relocalizing and coarse.pose is None and carried is None and recentered is None:
+            return FrameResult(None, TrackStatus.REJECTED, matches=coarse.matches, reason="no_relocalization")
+        if carried is not None and (gap > 1 or coarse.pose is None):
             predicted = carried  # the palm knows better than constant velocity where a carried object went
         starts = [coarse.pose] if coarse.pose is not None else []
-        if carried is not None:
+        if recentered is not None:
+            starts.append(recentered)
+        if carried is not None and (coarse.pose is None or not self._within_jump(coarse.pose, carried, 1)):
             starts.append(carried)
-        if carried is None and not relocalizing and (
+        elif carried is None and not relocalizing and (
                 coarse.pose is None or not self._within_jump(coarse.pose, predicted, gap)):
             # No feature consensus, or one far from the motion prediction (repeated texture, a symmetric view):
-            # the dense terms decide from the prediction too.
-            starts.append(predicted)
+            # the dense terms decide, from the last pose (what they cannot observe, e.g. a ball's spin, then
+            # stays put instead of drifting with an extrapolated velocity) and from the prediction when it moves.
+            last = self.motion.last[1]
+            starts.append(last)
+            deg, mm = _jump(predicted, last)
+            if deg > gates.still_deg or mm > gates.still_mm:
+                starts.append(predicted)
         best, reason = None, ""
         for initial in starts:
             with self._timed("select"):
                 memory = self.pool.select(obs, initial)
             with self._timed("pose_graph"):
-                solution = self._optimize(obs, feats, initial, memory, references)
+                solution = self._optimize(obs, feats, initial, memory, references, coarse.pose)
             pose = solution.poses[0]
             residual, inliers = solution.geo_rms_mm, self._inlier_ratio(solution)
             reason = self._check(pose, predicted, residual, inliers, gap,
                                  relocalizing and not (carried is not None and initial is carried))
-            if not reason and (best is None or inliers > best[3]):
-                best = (memory, solution, residual, inliers)
+            if reason:
+                continue
+            # Equally good fits: the smallest motion wins (from where the palm put the object, else from the last
+            # pose) — never the extrapolated velocity, which would turn unobservable motion into steady drift.
+            prior = carried if carried is not None else self.motion.last[1]
+            candidate = (memory, solution, residual, inliers, sum(_jump(pose, prior)))
+            if best is None or inliers > best[3] + gates.tie_inliers or (
+                    inliers >= best[3] - gates.tie_inliers and candidate[4] < best[4]):
+                best = candidate
         if best is None:
             return FrameResult(None, TrackStatus.REJECTED, residual, inliers, matches=coarse.matches, reason=reason)
-        memory, solution, residual, inliers = best
+        memory, solution, residual, inliers, _ = best
         pose = solution.poses[0]
         for kf, refined in zip(memory, solution.poses[1:]):
             if not kf.fixed:
@@ -283,18 +306,21 @@ class MemoryPoolTracker:
         return est, list(zip(owners, pairs))
 
     def _optimize(self, obs: ObjectObservation, feats: FrameFeatures, initial: np.ndarray, memory: list[Keyframe],
-                  references: list[tuple[Keyframe | None, np.ndarray]]) -> GraphSolution:
+                  references: list[tuple[Keyframe | None, np.ndarray]], coarse_pose: np.ndarray | None
+                  ) -> GraphSolution:
+        """The local pose graph over {t} ∪ K_t. E_feat edges of the current frame are RANSAC's inliers only (none
+        without a consensus): on a featureless or symmetric surface stray matches would otherwise turn the
+        object along its unobservable directions."""
         nodes = [GraphNode(obs, initial)] + [GraphNode(k.obs, k.pose, fixed=k.fixed) for k in memory]
         index = {k.frame: n for n, k in enumerate(memory, start=1)}
         edges: list[FeatureEdge] = []
-        tol = 2.0 * self.cfg.gates.jump_mm * 1e-3
+        tol = self.cfg.coarse.inlier_mm * 1e-3
         for owner, idx in references:
-            if owner is None or owner.frame not in index or len(idx) == 0:
+            if coarse_pose is None or owner is None or owner.frame not in index or len(idx) == 0:
                 continue
-            # Only matches consistent with the initial pose enter the graph (RANSAC's outliers stay out).
-            x_cur = se3.transform_points(se3.inverse(initial), feats.points[idx[:, 0]])
+            x_cur = se3.transform_points(se3.inverse(coarse_pose), feats.points[idx[:, 0]])
             x_ref, _ = owner.features.in_object_frame(owner.pose)
-            ok = np.linalg.norm(x_cur - x_ref[idx[:, 1]], axis=1) < min(tol, 0.01)
+            ok = np.linalg.norm(x_cur - x_ref[idx[:, 1]], axis=1) < tol
             if ok.any():
                 edges.append(FeatureEdge(0, index[owner.frame], feats.points[idx[ok, 0]],
                                          owner.features.points[idx[ok, 1]]))
@@ -316,12 +342,27 @@ class MemoryPoolTracker:
         self.motion.update(frame, pose)
         self.history = (self.history + [(frame, pose)])[-(self.cfg.hand_prior.window + 1):]
 
-    def _hand_prediction(self, frame: int) -> np.ndarray | None:
-        """The last observed pose carried to `frame` by the palm, when the object was moving with the hand."""
-        if self.hand is None or not self.cfg.hand_prior.enabled or not self.hand.carried(self.history):
+    def _recentered(self, obs: ObjectObservation) -> np.ndarray | None:
+        """The last pose shifted by how far the visible object's centroid moved since the last tracked frame."""
+        if self.prev is None:
             return None
-        last, pose = self.history[-1]
-        return self.hand.propagate(pose, last, frame)
+        prev_obs, prev_pose = self.prev
+        pose = prev_pose.copy()
+        pose[:3, 3] += obs.centroid() - prev_obs.centroid()
+        return pose
+
+    def _hand_prediction(self, frame: int) -> np.ndarray | None:
+        """Where the palm carried the object to by `frame`, while the recent frames show it moving with the hand.
+
+        Propagated from the frame at which carrying was established (not frame to frame), so the estimator's
+        per-frame jitter does not accumulate in what the object's own observations cannot pin down."""
+        if self.hand is None or not self.cfg.hand_prior.enabled or not self.hand.carried(self.history):
+            self.carry_ref = None
+            return None
+        if self.carry_ref is None:
+            self.carry_ref = self.history[-1]
+        ref, pose = self.carry_ref
+        return self.hand.propagate(pose, ref, frame)
 
     def _inlier_ratio(self, solution: GraphSolution) -> float:
         """The share of the current frame's points that agree with the model: judged by the field where it knows

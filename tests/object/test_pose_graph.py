@@ -57,9 +57,8 @@ def pose_error(T_est: np.ndarray, T_true: np.ndarray) -> tuple[float, float]:
 
 
 class EllipsoidField:
-    """Analytic field f(x) = |A (x - c)| - 1 (metres once A is in 1/m ... up to scale), known inside a ball.
-
-    Anisotropic on purpose: a transposed rotation in the Jacobian gives wrong numbers here, not the same ones."""
+    """Analytic field 0.02 (|A (x - c)| - 1), metres, of a rotated ellipsoid (semi-axes 5, 3, 2 cm), known within
+    6 cm of its centre. Anisotropic on purpose: a transposed rotation in the Jacobian gives other numbers here."""
 
     ready = True
 
@@ -213,6 +212,13 @@ def test_mask_rows_skip_points_inside_the_silhouette_and_outside_the_crop():
     assert rows.r[0] > 0 and np.all(rows.r[1:] == 0) and np.all(rows.Ja[1:] == 0)
 
 
+def test_silhouette_distance_is_in_pixels():
+    dist, grad = silhouette_distance(silhouette_observation())  # allowed: u < 40 or v < 30
+    assert dist[80, 49] == pytest.approx(10.0, abs=0.05)    # 10 columns right of the L's vertical bar
+    assert dist[39, 100] == pytest.approx(10.0, abs=0.05)   # 10 rows below its horizontal bar
+    np.testing.assert_allclose(grad[80, 49], [1.0, 0.0], atol=0.02)
+
+
 @pytest.mark.parametrize("offset_deg", [0.0, 1.0])
 def test_pose_rows_jacobian_matches_finite_differences(offset_deg):
     rng = np.random.default_rng(6)
@@ -320,3 +326,22 @@ def test_feature_edges_alone_align_the_current_frame(rendered):
     sol = PoseGraph(PoseGraphConfig(weights=w, iterations=10)).optimize(nodes, edges, [(0, 1)], None, None)
     rot, trans = pose_error(sol.poses[0], poses[0])
     assert rot < 1e-3 and trans < 1e-3
+
+
+def test_accumulate_equals_the_dense_normal_equations():
+    """The block-run accumulation adds exactly λ J^T J and λ J^T r of the stacked rows (pair rows included)."""
+    rng = np.random.default_rng(9)
+    poses = np.stack([se3.make_pose(so3.random_rotation(rng), rng.normal(0, 0.05, 3) + [0, 0, 0.4])
+                      for _ in range(3)])
+    x = rng.normal(0.0, 0.04, (10, 3))
+    edges = [FeatureEdge(i, j, se3.transform_points(poses[i], x) + rng.normal(0, 0.003, (10, 3)),
+                         se3.transform_points(poses[j], x)) for i, j in [(0, 1), (2, 1), (0, 2)]]
+    graph = PoseGraph(PoseGraphConfig())  # huber: some rows down-weighted, which the rows already carry
+    for rows in (graph._feat_rows(poses, graph._feat_setup(edges)),
+                 graph._pose_rows(right_perturbed(poses[0], 4.0, 8.0, 3)[None].repeat(3, 0), poses)):
+        H, g = np.zeros((18, 18)), np.zeros(18)
+        cost = graph._accumulate(H, g, rows, 0.7)
+        J = dense_jacobian(rows, 3)
+        np.testing.assert_allclose(H, 0.7 * J.T @ J, atol=1e-9 * np.abs(H).max())
+        np.testing.assert_allclose(g, 0.7 * J.T @ rows.r, atol=1e-9 * np.abs(g).max())
+        assert cost == pytest.approx(0.7 * rows.r @ rows.r)

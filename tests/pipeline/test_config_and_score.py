@@ -97,3 +97,18 @@ def test_score_without_gt_reports_timing_only(tiny, tmp_path):
     run = tmp_path / "run"
     run_sequence(seq, run, compose(), until="ingest", log=lambda s: None)
     assert set(score(seq, run, compose())) == {"timing"}
+
+
+def test_track_object_without_masks_fails_naming_the_folder_and_keeps_old_outputs(tiny, tmp_path):
+    from egoaero.io import SequenceError
+    from egoaero.pipeline import run_stage
+
+    seq, *_ = tiny
+    run = tmp_path / "run"
+    old = run / "track_object" / "object_poses.npy"
+    old.parent.mkdir(parents=True)
+    np.save(old, np.eye(4)[None])
+    with pytest.raises(SequenceError, match=r"masks/object.*needs object masks"):
+        run_stage("track_object", seq, run, compose())
+    assert np.array_equal(np.load(old), np.eye(4)[None])  # a failed stage leaves the previous outputs in place
+    assert [p.name for p in run.iterdir()] == ["track_object"]  # and no temp folder behind

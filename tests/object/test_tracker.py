@@ -1,0 +1,264 @@
+"""The trackers on rendered, textured sequences (memory pool, frame-to-frame), loss and re-localisation, the
+offline gap filling with and without the hand's motion, and the hand prior itself."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import motion_poses
+from test_coarse import textured_observation
+
+from egoaero.geometry import se3, so3
+from egoaero.object.hand_prior import PALM_KEYPOINTS, HandMotionPrior, HandPriorConfig
+from egoaero.object.observation import canonical_pose
+from egoaero.object.result import FrameResult, TrackStatus
+from egoaero.object.tracker import FrameToFrameTracker, IcpBaseline, MemoryPoolTracker, TrackerConfig, \
+    fill_gaps, make_tracker
+
+N_FRAMES = 25
+HIDDEN = range(10, 15)  # five frames without an object mask while the object keeps moving
+
+
+def pose_errors(T_est: np.ndarray, T_gt: np.ndarray, T_est0: np.ndarray, T_gt0: np.ndarray) -> tuple[float, float]:
+    """Rotation (deg) and translation (mm) error of an object(canonical)-to-camera pose, as in test_icp: the truth
+    for the estimate is T_gt C with C = T_gt0^-1 T_est0 the fixed offset of the tracker's canonical frame."""
+    E = se3.inverse(T_gt @ se3.inverse(T_gt0) @ T_est0) @ T_est
+    return float(np.degrees(so3.angle(E[:3, :3]))), float(1e3 * np.linalg.norm(E[:3, 3]))
+
+
+def track(tracker, observations) -> list[FrameResult]:
+    return [tracker.track(o) for o in observations]
+
+
+@pytest.fixture(scope="module")
+def poses() -> np.ndarray:
+    """(25,4,4) object-to-camera truth: 2 deg and 3 mm per frame."""
+    return motion_poses(N_FRAMES)
+
+
+@pytest.fixture(scope="module")
+def easy(poses):
+    """The textured box + cylinder in every frame, and the memory-pool tracker's results on it."""
+    observations = [textured_observation(T, t) for t, T in enumerate(poses)]
+    tracker = make_tracker(TrackerConfig())
+    return observations, tracker, track(tracker, observations)
+
+
+@pytest.fixture(scope="module")
+def hidden(poses):
+    """The same motion with the object mask empty in frames 10-14, and the memory-pool tracker's results."""
+    observations = [textured_observation(T, t, empty_mask=t in HIDDEN) for t, T in enumerate(poses)]
+    return observations, track(make_tracker(TrackerConfig()), observations)
+
+
+def assert_accurate(results, poses, frames, max_deg: float, max_mm: float) -> None:
+    for t in frames:
+        rot, trans = pose_errors(results[t].pose, poses[t], results[0].pose, poses[0])
+        assert rot < max_deg and trans < max_mm, f"frame {t}: {rot:.2f} deg, {trans:.2f} mm"
+
+
+# -- the memory-pool tracker ---------------------------------------------------------------------------------------
+
+def test_memory_pool_tracker_tracks_every_frame(easy, poses):
+    observations, tracker, results = easy
+    assert isinstance(tracker, MemoryPoolTracker)
+    assert results[0].status == TrackStatus.INITIALIZED
+    np.testing.assert_allclose(results[0].pose, canonical_pose(observations[0]))
+    assert [r.status for r in results[1:]] == [TrackStatus.TRACKED] * (N_FRAMES - 1)
+    assert_accurate(results, poses, range(N_FRAMES), 1.5, 2.0)
+    for r in results[1:]:
+        assert r.residual_mm < 1.0 and r.inlier_ratio > 0.9 and r.matches > 50 and 0.5 < r.confidence <= 1.0
+    # 48 deg of rotation in all: new views entered the pool, never more than it may hold, the first one fixed.
+    assert 2 <= len(tracker.pool) <= TrackerConfig().memory_pool.max_keyframes
+    assert tracker.pool.keyframes[0].frame == 0 and tracker.pool.keyframes[0].fixed
+    assert tracker.field is not None and tracker.field.ready
+    assert set(tracker.timing) >= {"features", "coarse", "pose_graph"}
+
+
+def test_memory_pool_tracker_is_deterministic(easy, poses):
+    _, _, first = easy
+    again = track(make_tracker(TrackerConfig()), [textured_observation(T, t) for t, T in enumerate(poses[:12])])
+    for a, b in zip(first, again):
+        assert a.status == b.status
+        np.testing.assert_array_equal(a.pose, b.pose)
+
+
+def test_empty_masks_are_lost_and_the_tracker_relocalizes_after_them(hidden, poses):
+    observations, results = hidden
+    for t in HIDDEN:
+        r = results[t]
+        assert r.status == TrackStatus.LOST and r.pose is None and r.reason == "no_object" and r.confidence == 0
+    assert [r.status for r in results[1:10]] == [TrackStatus.TRACKED] * 9
+    # The object moved 12 deg and 18 mm while hidden: it is matched back against the pool within three frames,
+    # frames before that are flagged (no pose), never guessed.
+    back = next(t for t in range(15, N_FRAMES) if results[t].pose is not None)
+    assert back <= 17 and results[back].status == TrackStatus.RELOCALIZED
+    assert all(results[t].status == TrackStatus.REJECTED for t in range(15, back))
+    assert all(results[t].status == TrackStatus.TRACKED for t in range(back + 1, N_FRAMES))
+    assert_accurate(results, poses, [t for t in range(N_FRAMES) if results[t].pose is not None], 1.5, 2.0)
+
+
+def test_uninitialized_tracker_waits_for_a_reliable_first_view(poses):
+    tracker = make_tracker(TrackerConfig())
+    far = poses[0].copy()
+    far[:3, 3] *= 5.0  # 2 m away: about 430 object pixels, under init_min_area (800)
+    r = tracker.track(textured_observation(far, 0))
+    assert r.status == TrackStatus.LOST and r.reason == "not_initialized" and r.pose is None
+    r = tracker.track(textured_observation(poses[1], 1, empty_mask=True))
+    assert r.status == TrackStatus.LOST and r.reason == "no_object"
+    first = textured_observation(poses[2], 2)
+    r = tracker.track(first)
+    assert r.status == TrackStatus.INITIALIZED
+    np.testing.assert_allclose(r.pose, canonical_pose(first))
+
+
+def test_a_pose_jump_is_rejected_and_tracking_continues(easy, poses):
+    observations, _, _ = easy
+    tracker = make_tracker(TrackerConfig())
+    results = track(tracker, observations[:8])
+    teleported = poses[8].copy()
+    teleported[:3, 3] += [0.05, 0.0, 0.0]  # 5 cm in one frame: beyond the 2 cm jump gate
+    r = tracker.track(textured_observation(teleported, 8))
+    assert r.status == TrackStatus.REJECTED and r.pose is None and r.reason and r.confidence == 0.0
+    r = tracker.track(observations[9])
+    assert r.status == TrackStatus.TRACKED
+    rot, trans = pose_errors(r.pose, poses[9], results[0].pose, poses[0])
+    assert rot < 1.5 and trans < 2.0
+
+
+# -- the baselines and the factory ---------------------------------------------------------------------------------
+
+def test_frame_to_frame_tracker_tracks_the_easy_sequence(easy, poses):
+    observations, _, _ = easy
+    tracker = make_tracker(TrackerConfig(method="frame_to_frame"))
+    assert isinstance(tracker, FrameToFrameTracker)
+    results = track(tracker, observations)
+    assert results[0].status == TrackStatus.INITIALIZED
+    assert all(r.status == TrackStatus.TRACKED and r.matches > 50 for r in results[1:])
+    assert_accurate(results, poses, range(N_FRAMES), 1.5, 2.0)
+
+
+def test_make_tracker_builds_the_configured_method():
+    assert isinstance(make_tracker(TrackerConfig(method="icp")), IcpBaseline)
+    with pytest.raises(ValueError, match="memory_pool"):
+        TrackerConfig(method="bundletrack")
+
+
+# -- fill_gaps -----------------------------------------------------------------------------------------------------
+
+def observed(T: np.ndarray) -> FrameResult:
+    return FrameResult(T, TrackStatus.TRACKED, 0.5, 0.9, 0.8, 40)
+
+
+def lost() -> FrameResult:
+    return FrameResult(None, TrackStatus.LOST, reason="no_object")
+
+
+def test_fill_gaps_interpolates_between_observed_frames(poses):
+    Ta = poses[0]
+    Tb = se3.make_pose(so3.exp(np.radians([10.0, -20.0, 30.0])) @ Ta[:3, :3], Ta[:3, 3] + [0.05, -0.02, 0.03])
+    results = [lost(), observed(Ta), lost(), lost(), lost(), observed(Tb), lost(), lost()]
+    out = fill_gaps(results, max_gap=30)
+    assert out[0].status == TrackStatus.LOST and out[0].pose is None  # before the first observed frame
+    assert [r.status for r in out[6:]] == [TrackStatus.LOST] * 2 and all(r.pose is None for r in out[6:])
+    assert out[1] is results[1] and out[5] is results[5]
+    assert all(out[t].status == TrackStatus.INTERPOLATED and out[t].confidence == 0.0 for t in (2, 3, 4))
+    # Frame 3 is the SE(3) midpoint M: the relative motion Ta -> M, applied twice, is Ta -> Tb.
+    half = se3.inverse(Ta) @ out[3].pose
+    np.testing.assert_allclose(half @ half, se3.inverse(Ta) @ Tb, atol=1e-12)
+    # Frames 2 and 4 sit a quarter of the way from either end: four quarter steps make the whole.
+    quarter = se3.inverse(Ta) @ out[2].pose
+    np.testing.assert_allclose(np.linalg.matrix_power(quarter, 4), se3.inverse(Ta) @ Tb, atol=1e-12)
+    np.testing.assert_allclose(out[4].pose, Ta @ quarter @ quarter @ quarter, atol=1e-12)
+    assert results[3].status == TrackStatus.LOST and results[3].pose is None  # the input is not modified
+
+
+def test_fill_gaps_leaves_gaps_longer_than_max_gap(poses):
+    results = [observed(poses[0])] + [lost()] * 4 + [observed(poses[5])]
+    assert all(r.pose is None for r in fill_gaps(results, max_gap=3)[1:5])
+    assert all(r.status == TrackStatus.INTERPOLATED for r in fill_gaps(results, max_gap=4)[1:5])
+
+
+def test_fill_gaps_on_the_tracked_hidden_sequence(hidden, poses):
+    _, results = hidden
+    out = fill_gaps(results, TrackerConfig().max_gap)
+    assert all(out[t].status == TrackStatus.INTERPOLATED for t in HIDDEN)
+    # The true motion is a constant screw, so interpolation is close to it.
+    assert_accurate(out, poses, HIDDEN, 1.5, 2.0)
+
+
+def curved_motion(n: int) -> np.ndarray:
+    """(n,4,4) object-to-camera poses accelerating along an arc: rotation angle and arc position grow as t^2,
+    so the SE(3) interpolation between two frames misses the frames in between."""
+    poses = np.empty((n, 4, 4))
+    for t in range(n):
+        s = (t / (n - 1)) ** 2
+        R = so3.exp(np.radians(60.0 * s) * np.array([0.0, 1.0, 0.0])) @ motion_poses(1)[0, :3, :3]
+        centre = np.array([0.0, 0.0, 0.45]) + 0.1 * np.array([np.sin(2.0 * s), 0.0, -np.cos(2.0 * s) + 1.0])
+        poses[t] = se3.make_pose(R, centre)
+    return poses
+
+
+def hand_riding_with(poses: np.ndarray, valid: np.ndarray | None = None) -> HandMotionPrior:
+    """A hand track whose joints are fixed in the object frame (a rigid grasp), camera frame, metres."""
+    rng = np.random.default_rng(0)
+    joints_obj = rng.normal(0.0, 0.04, (21, 3)) + [0.0, 0.06, 0.0]
+    joints = np.stack([se3.transform_points(T, joints_obj) for T in poses])
+    return HandMotionPrior(joints, np.ones(len(poses), bool) if valid is None else valid, HandPriorConfig())
+
+
+def test_fill_gaps_follows_the_palm_of_a_carrying_hand():
+    truth = curved_motion(7)
+    results = [observed(truth[0])] + [lost() for _ in range(5)] + [observed(truth[6])]
+    plain = fill_gaps(results, 30)
+    plain_err = max(pose_errors(plain[t].pose, truth[t], truth[0], truth[0])[1] for t in range(1, 6))
+    assert plain_err > 10.0  # interpolation alone cuts the corner of the arc
+    carried = fill_gaps(results, 30, hand=hand_riding_with(truth))
+    for t in range(1, 6):
+        assert carried[t].status == TrackStatus.INTERPOLATED
+        rot, trans = pose_errors(carried[t].pose, truth[t], truth[0], truth[0])
+        assert rot < 1e-6 and trans < 1e-6, f"frame {t}: {rot} deg, {trans} mm"
+    # A palm moving some other way (the arc backwards) is not carrying the object: plain interpolation.
+    other = hand_riding_with(truth[::-1])
+    for t in range(1, 6):
+        np.testing.assert_allclose(fill_gaps(results, 30, hand=other)[t].pose, plain[t].pose, atol=1e-12)
+    # A frame without a hand estimate inside the gap falls back to the interpolation there.
+    valid = np.ones(7, bool)
+    valid[3] = False
+    partial = fill_gaps(results, 30, hand=hand_riding_with(truth, valid))
+    np.testing.assert_allclose(partial[3].pose, plain[3].pose, atol=1e-12)
+    assert pose_errors(partial[2].pose, truth[2], truth[0], truth[0])[1] < 1e-6
+
+
+def test_fill_gaps_blends_the_palm_paths_from_both_ends():
+    """The last end pose disagrees with the palm by 6 mm (object frame, within carried_mm): the path forward from
+    the first end and the path backward from the last are blended, spreading the mismatch evenly over the gap."""
+    truth = curved_motion(7)
+    delta = np.array([0.006, -0.002, 0.001])
+    results = [observed(truth[0])] + [lost() for _ in range(5)] + [observed(truth[6] @ se3.make_pose(np.eye(3),
+                                                                                                      delta))]
+    out = fill_gaps(results, 30, hand=hand_riding_with(truth))
+    for t in range(1, 6):
+        np.testing.assert_allclose(out[t].pose, truth[t] @ se3.make_pose(np.eye(3), delta * t / 6), atol=1e-12)
+
+
+# -- the hand prior ------------------------------------------------------------------------------------------------
+
+def test_hand_prior_propagates_a_carried_pose_exactly():
+    truth = curved_motion(7)
+    hand = hand_riding_with(truth)
+    np.testing.assert_allclose(hand.motion(1, 5), truth[5] @ se3.inverse(truth[1]), atol=1e-12)
+    np.testing.assert_allclose(hand.propagate(truth[2], 2, 6), truth[6], atol=1e-12)
+    assert hand.carried([(t, truth[t]) for t in range(7)])
+    # The object stays while the palm moves: not carried.
+    assert not hand.carried([(t, truth[0]) for t in range(7)])
+    # A palm that barely moves says nothing (min_motion_mm), even when the object follows it.
+    slow = np.stack([se3.interpolate(truth[0], truth[1], s) for s in np.linspace(0.0, 0.02, 7)])
+    assert not hand_riding_with(slow).carried([(t, slow[t]) for t in range(7)])
+    # No hand in a frame: no motion, no propagation.
+    valid = np.ones(7, bool)
+    valid[4] = False
+    gappy = hand_riding_with(truth, valid)
+    assert gappy.motion(0, 4) is None and gappy.propagate(truth[0], 0, 4) is None
+    assert gappy.motion(0, 7) is None  # outside the track
+    assert len(PALM_KEYPOINTS) == 5 and PALM_KEYPOINTS[0] == 0
