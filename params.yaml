@@ -158,6 +158,7 @@ tracker:
     still_deg: 1.0
     still_mm: 2.0
     tie_inliers: 0.03
+    insert_min_inliers: 0.9
   hand_prior:
     enabled: true
     window: 6

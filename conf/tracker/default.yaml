@@ -75,6 +75,7 @@ gates:
   still_deg: 1.0
   still_mm: 2.0
   tie_inliers: 0.03
+  insert_min_inliers: 0.9
 hand_prior:                # a grasped object follows the palm (hand/estimates.npz) across hidden stretches
   enabled: true
   window: 6

@@ -58,6 +58,7 @@ class GateConfig:
     reloc_after_frames: int = 3    # frames without a pose after which the motion prior is dropped
     still_deg: float = 1.0         # a prediction this close to the last pose is "not moving"
     still_mm: float = 2.0
+    insert_min_inliers: float = 0.9  # a frame joins the memory pool only with at least this inlier ratio
     tie_inliers: float = 0.03      # starts whose solutions fit this equally well: the one nearest the prior wins
 
 
@@ -264,7 +265,10 @@ class MemoryPoolTracker:
             if not kf.fixed:
                 kf.pose = refined  # memory frames' refined poses are written back
         with self._timed("memory_update"):
-            self._remember(obs, feats, pose)
+            # A wrong pose written into the pool would be trusted by every later frame: only frames tracked from
+            # a motion prior (not just re-localised) with a clear fit may become memory.
+            if not relocalizing and inliers >= gates.insert_min_inliers:
+                self._remember(obs, feats, pose)
         status = TrackStatus.RELOCALIZED if relocalizing else TrackStatus.TRACKED
         self._observed(obs.index, pose)
         self.prev = (obs, pose)
