@@ -102,8 +102,8 @@ class GraphSolution:
 
 @dataclass
 class _Rows:
-    """Stacked scalar residual rows of one term: r (M,), Jacobians (M,6) on nodes a (M,) and b (M,; -1 = none),
-    IRLS weights w (M,)."""
+    """Stacked scalar residual rows of one term, already multiplied by sqrt(IRLS weight): r (M,), Jacobians
+    Ja (M,6) on nodes a (M,) and, for pair terms, Jb (M,6) on nodes b (M,)."""
 
     r: np.ndarray
     Ja: np.ndarray
