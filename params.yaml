@@ -119,7 +119,7 @@ tracker:
       geo: 1.0
       sdf: 0.5
       mask: 0.05
-      pose: 0.01
+      pose: 0.03
     kernel: huber
     feat_scale_mm: 5.0
     geo_scale_mm: 3.0
@@ -159,11 +159,13 @@ tracker:
     still_mm: 2.0
     tie_inliers: 0.03
     insert_min_inliers: 0.9
+    insert_min_feature_inliers: 8
   hand_prior:
     enabled: true
     window: 6
-    carried_deg: 8.0
     carried_mm: 15.0
+    carried_ratio: 0.35
+    release_after: 2
     min_motion_mm: 10.0
   icp:
     max_correspondence: 0.015

@@ -36,7 +36,7 @@ memory_pool:
   overlap_depth_mm: 15.0
   match_consistency_mm: 5.0
 pose_graph:
-  weights: {feat: 1.0, geo: 1.0, sdf: 0.5, mask: 0.05, pose: 0.01}
+  weights: {feat: 1.0, geo: 1.0, sdf: 0.5, mask: 0.05, pose: 0.03}
   kernel: huber
   feat_scale_mm: 5.0
   geo_scale_mm: 3.0
@@ -76,11 +76,13 @@ gates:
   still_mm: 2.0
   tie_inliers: 0.03
   insert_min_inliers: 0.9
+  insert_min_feature_inliers: 8   # feature matches to memory frames agreeing with the pose
 hand_prior:                # a grasped object follows the palm (hand/estimates.npz) across hidden stretches
   enabled: true
   window: 6
-  carried_deg: 8.0
-  carried_mm: 15.0
+  carried_mm: 15.0         # the object's origin within this of where the palm carried it ...
+  carried_ratio: 0.35      # ... or within this share of the palm's travel
+  release_after: 2         # consecutive failed carry tests that end a carry
   min_motion_mm: 10.0
 icp:                       # the point-to-plane ICP baseline (tracker.method=icp)
   max_correspondence: 0.015

@@ -54,28 +54,33 @@ def kabsch(
         t: (3,) translation, metres.
     """
     P, Q = _check_pairs(P, Q)
-    if weights is None:
-        w = np.ones(P.shape[0])
-    else:
-        w = np.asarray(weights, dtype=float)
-        if w.shape != (P.shape[0],) or np.any(w < 0.0) or not w.sum() > 0.0:
-            raise ValueError("weights must be (N,), non-negative, with a positive sum")
+    w = _check_weights(weights, P.shape[0])
     p_mean, q_mean, _, R, _ = _weighted_svd(P, Q, w)
     return R, q_mean - R @ p_mean
 
 
-def umeyama(
-    P: np.ndarray, Q: np.ndarray, with_scale: bool
-) -> tuple[float, np.ndarray, np.ndarray]:
-    """Umeyama (1991) similarity minimising ``sum_i ||s R P_i + t - Q_i||^2``.
+def _check_weights(weights: np.ndarray | None, n: int) -> np.ndarray:
+    if weights is None:
+        return np.ones(n)
+    w = np.asarray(weights, dtype=float)
+    if w.shape != (n,) or np.any(w < 0.0) or not w.sum() > 0.0:
+        raise ValueError("weights must be (N,), non-negative, with a positive sum")
+    return w
 
-    The same estimator as ``evo.core.geometry.umeyama_alignment`` (what
-    ``evo_ape --align [--correct_scale]`` uses).
+
+def umeyama(
+    P: np.ndarray, Q: np.ndarray, with_scale: bool, weights: np.ndarray | None = None
+) -> tuple[float, np.ndarray, np.ndarray]:
+    """Umeyama (1991) similarity minimising ``sum_i w_i ||s R P_i + t - Q_i||^2``.
+
+    Unweighted, the same estimator as ``evo.core.geometry.umeyama_alignment``
+    (what ``evo_ape --align [--correct_scale]`` uses).
 
     Args:
         P: (N, 3) source points, metres.
         Q: (N, 3) corresponding target points, metres.
         with_scale: estimate the scale ``s``; otherwise ``s = 1``.
+        weights: (N,) non-negative weights with a positive sum; None = uniform.
 
     Returns:
         s: scale (unitless).
@@ -83,11 +88,11 @@ def umeyama(
         t: (3,) translation, metres.
     """
     P, Q = _check_pairs(P, Q)
-    w = np.ones(P.shape[0])
+    w = _check_weights(weights, P.shape[0])
     p_mean, q_mean, Pc, R, d_signed = _weighted_svd(P, Q, w)
     s = 1.0
     if with_scale:
-        var_p = np.mean(np.sum(Pc**2, axis=1))
+        var_p = float(w @ np.sum(Pc**2, axis=1) / w.sum())
         if not var_p > 0.0:
             raise ValueError("cannot estimate a scale from coincident source points")
         s = float(d_signed.sum() / var_p)

@@ -28,8 +28,8 @@ class CoarseConfig:
     inlier_mm: float = 5.0        # BundleTrack: 5 mm
     normal_deg: float = 30.0      # BundleTrack: 30 degrees
     min_inliers: int = 8
-    min_inlier_fraction: float = 0.25  # of the matches: on a featureless or symmetric surface random matches can
-                                       # still fit a rigid motion, but only a small share of them
+    min_inlier_fraction: float = 0.25  # of one reference frame's matches: on a featureless or symmetric surface
+                                       # random matches can still fit a rigid motion, but only a small share
     seed: int = 0
 
 
@@ -123,8 +123,23 @@ class FeatureMatcher:
         return pairs_arr[keep]
 
 
+def _support_needed(inlier: np.ndarray, groups: np.ndarray | None, cfg: CoarseConfig) -> bool:
+    """Whether a consensus set (N,) bool has the support to be trusted: min_inliers among the reference frames
+    at least min_inlier_fraction of whose matches agree.
+
+    The share is per reference because matches to the memory frames of other views are mostly wrong even when
+    the pose is right: pooled, they would dilute a clear consensus with the previous frame below the threshold."""
+    if groups is None:
+        return bool(inlier.sum() >= cfg.min_inliers and inlier.mean() >= cfg.min_inlier_fraction)
+    matches = np.bincount(groups)
+    hits = np.bincount(groups, weights=inlier, minlength=len(matches))
+    supporting = hits >= cfg.min_inlier_fraction * np.maximum(matches, 1)
+    return bool(hits[supporting].sum() >= cfg.min_inliers)
+
+
 def ransac_pose(camera_points: np.ndarray, camera_normals: np.ndarray, object_points: np.ndarray,
-                object_normals: np.ndarray, cfg: CoarseConfig, rng: np.random.Generator) -> CoarseEstimate:
+                object_normals: np.ndarray, cfg: CoarseConfig, rng: np.random.Generator,
+                groups: np.ndarray | None = None) -> CoarseEstimate:
     """Object-to-camera pose from 3D-3D correspondences by 3-point RANSAC (Kabsch), scored by inlier count.
 
     Args:
@@ -132,6 +147,7 @@ def ransac_pose(camera_points: np.ndarray, camera_normals: np.ndarray, object_po
         camera_normals: (N,3) their unit normals, camera frame.
         object_points: (N,3) the corresponding points in the canonical object frame, metres.
         object_normals: (N,3) their unit normals, object frame.
+        groups: (N,) int reference frame each correspondence comes from (None: one reference).
     """
     n = camera_points.shape[0]
     if n < max(cfg.min_inliers, 3):
@@ -154,8 +170,7 @@ def ransac_pose(camera_points: np.ndarray, camera_normals: np.ndarray, object_po
     counts = inlier.sum(axis=1)
     score = counts - np.where(inlier, residual / tol, 0.0).sum(axis=1) * 1e-3  # ties: tighter fit wins
     best = int(np.argmax(score))
-    needed = max(cfg.min_inliers, int(np.ceil(cfg.min_inlier_fraction * n)))
-    if counts[best] < needed:
+    if not _support_needed(inlier[best], groups, cfg):
         return CoarseEstimate(None, int(counts[best]), n)
     mask = inlier[best]
     T = make_pose(R[best], t[best])
@@ -165,7 +180,7 @@ def ransac_pose(camera_points: np.ndarray, camera_normals: np.ndarray, object_po
         res = np.linalg.norm(object_points @ R_fit.T + t_fit - camera_points, axis=1)
         n_ok = np.einsum("ij,nj,ni->n", R_fit, object_normals, camera_normals) > cos_tol
         new_mask = (res < tol) & n_ok
-        if new_mask.sum() < needed:
+        if not _support_needed(new_mask, groups, cfg):
             break
         mask = new_mask
     return CoarseEstimate(T, int(mask.sum()), n)

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from egoaero.geometry import se3, so3
+from egoaero.geometry import se3
 from egoaero.geometry.align import kabsch
 
 PALM_KEYPOINTS = (0, 5, 9, 13, 17)  # wrist, index/middle/ring/little MCP (MANO keypoint order)
@@ -27,8 +27,10 @@ class HandPriorConfig:
 
     enabled: bool = True
     window: int = 6                 # recent tracked frames that must show the object moving with the palm
-    carried_deg: float = 8.0        # ... within this rotation ...
-    carried_mm: float = 15.0        # ... and translation of the palm-propagated pose
+    carried_mm: float = 15.0        # ... its origin within this distance of where the palm carried it ...
+    carried_ratio: float = 0.35     # ... or within this share of the palm's travel (the estimator's error grows
+                                    # with the motion it measures)
+    release_after: int = 2          # consecutive failed tests that end a carry (one noisy frame does not)
     min_motion_mm: float = 10.0     # the palm must have moved this much over the window (else: not informative)
 
 
@@ -59,9 +61,13 @@ class HandMotionPrior:
         return None if M is None else M @ pose
 
     def carried(self, history: list[tuple[int, np.ndarray]]) -> bool:
-        """Do the recent tracked (frame, object-to-camera pose) pairs show the object moving with the palm?"""
+        """Do the recent tracked (frame, object-to-camera pose) pairs show the object moving with the palm?
+
+        Judged by where the palm carried the object's origin, not by its rotation: the rotation of a symmetric
+        or textureless object is what its own observations cannot tell, and where the hand is needed most."""
         cfg = self.cfg
-        recent = history[-cfg.window:]
+        # The estimator misses the hand in short runs: judge by the recent frames that have it.
+        recent = [(f, T) for f, T in history[-cfg.window:] if 0 <= f < len(self.valid) and self.valid[f]]
         if len(recent) < 2:
             return False
         (a, Ta), (b, Tb) = recent[0], recent[-1]
@@ -72,6 +78,5 @@ class HandMotionPrior:
         if palm_shift < cfg.min_motion_mm:
             return False
         pred = M @ Ta
-        deg = float(np.degrees(so3.geodesic_distance(pred[:3, :3], Tb[:3, :3])))
-        mm = float(np.linalg.norm(pred[:3, 3] - Tb[:3, 3])) * 1e3
-        return deg <= cfg.carried_deg and mm <= cfg.carried_mm
+        miss = float(np.linalg.norm(pred[:3, 3] - Tb[:3, 3])) * 1e3
+        return miss <= max(cfg.carried_mm, cfg.carried_ratio * palm_shift)

@@ -36,7 +36,10 @@ class TermWeights:
     geo: float = 1.0
     sdf: float = 0.5
     mask: float = 0.05
-    pose: float = 0.01
+    # The dense terms are normalised by their row count; E_pose is not. At 0.01 the prior barely held the
+    # directions the dense terms cannot see (a symmetric object's spin), which then drifted with model noise;
+    # 0.03 measured better on rotation and ADD-S alike (bench/track_object.py, clean and --hard).
+    pose: float = 0.03
 
 
 @dataclass(frozen=True)

@@ -58,7 +58,8 @@ class GateConfig:
     reloc_after_frames: int = 3    # frames without a pose after which the motion prior is dropped
     still_deg: float = 1.0         # a prediction this close to the last pose is "not moving"
     still_mm: float = 2.0
-    insert_min_inliers: float = 0.9  # a frame joins the memory pool only with at least this inlier ratio
+    insert_min_inliers: float = 0.9  # a frame joins the memory pool only with at least this inlier ratio ...
+    insert_min_feature_inliers: int = 8  # ... and this many feature matches to memory frames that agree with it
     tie_inliers: float = 0.03      # starts whose solutions fit this equally well: the one nearest the prior wins
 
 
@@ -115,6 +116,25 @@ class _MotionModel:
         self.last = (frame, pose)
 
 
+@dataclass
+class _Candidate:
+    """One start's pose-graph solution for the current frame."""
+
+    memory: list[Keyframe]
+    solution: GraphSolution
+    residual: float      # mm
+    inliers: float       # share of the frame's points on the model
+    from_features: bool  # started from the coarse RANSAC pose
+    motion: float        # deg + mm from the prior (palm-carried or last pose)
+
+    def beats(self, other: _Candidate, tie: float) -> bool:
+        if abs(self.inliers - other.inliers) > tie:
+            return self.inliers > other.inliers
+        if self.from_features != other.from_features:
+            return self.from_features
+        return self.motion < other.motion
+
+
 class FrameToFrameTracker:
     """Baseline: the coarse RANSAC pose from matches to the previous tracked frame only, nothing else."""
 
@@ -149,12 +169,13 @@ def _ransac_against(matcher: FeatureMatcher, feats: FrameFeatures, references: l
     """RANSAC for the current pose from matches to reference frames with known object-to-camera poses.
 
     Returns the estimate and, per reference, the (P,2) match index pairs (current, reference)."""
-    cams, cam_n, objs, obj_n, pairs = [], [], [], [], []
-    for ref, pose in references:
+    cams, cam_n, objs, obj_n, groups, pairs = [], [], [], [], [], []
+    for r, (ref, pose) in enumerate(references):
         idx = matcher.match(feats, ref)
         pairs.append(idx)
         if len(idx) == 0:
             continue
+        groups.append(np.full(len(idx), r))
         x, n = ref.in_object_frame(pose)
         cams.append(feats.points[idx[:, 0]])
         cam_n.append(feats.normals[idx[:, 0]])
@@ -163,7 +184,7 @@ def _ransac_against(matcher: FeatureMatcher, feats: FrameFeatures, references: l
     if not cams:
         return CoarseEstimate(None, 0, 0), pairs
     est = ransac_pose(np.concatenate(cams), np.concatenate(cam_n), np.concatenate(objs), np.concatenate(obj_n),
-                      cfg, rng)
+                      cfg, rng, np.concatenate(groups))
     return est, pairs
 
 
@@ -178,6 +199,8 @@ class MemoryPoolTracker:
         self.hand = hand
         self.history: list[tuple[int, np.ndarray]] = []  # recent observed (frame, pose), bounded
         self.carry_ref: tuple[int, np.ndarray] | None = None  # (frame, pose) where the hand started carrying
+        self._carry_tested = -1      # last tracked frame the carry test has seen
+        self._carry_failures = 0     # consecutive failed carry tests while carrying
         self.matcher = FeatureMatcher(cfg.coarse)
         self.rng = np.random.default_rng(cfg.coarse.seed)
         self.pool = MemoryPool(cfg.memory_pool)
@@ -228,6 +251,8 @@ class MemoryPoolTracker:
             starts.append(recentered)
         if carried is not None and (coarse.pose is None or not self._within_jump(coarse.pose, carried, 1)):
             starts.append(carried)
+            if coarse.pose is None and not relocalizing:
+                starts.append(self.motion.last[1])  # the hand may be letting go: the object stays where it was
         elif carried is None and not relocalizing and (
                 coarse.pose is None or not self._within_jump(coarse.pose, predicted, gap)):
             # No feature consensus, or one far from the motion prediction (repeated texture, a symmetric view):
@@ -250,24 +275,28 @@ class MemoryPoolTracker:
                                  relocalizing and not (carried is not None and initial is carried))
             if reason:
                 continue
-            # Equally good fits: the smallest motion wins (from where the palm put the object, else from the last
-            # pose) — never the extrapolated velocity, which would turn unobservable motion into steady drift.
+            # Equally good fits: the one started from the feature consensus wins (evidence beats a prior), then
+            # the smallest motion (from where the palm put the object, else from the last pose) — never the
+            # extrapolated velocity, which would turn unobservable motion into steady drift.
             prior = carried if carried is not None else self.motion.last[1]
-            candidate = (memory, solution, residual, inliers, sum(_jump(pose, prior)))
-            if best is None or inliers > best[3] + gates.tie_inliers or (
-                    inliers >= best[3] - gates.tie_inliers and candidate[4] < best[4]):
+            candidate = _Candidate(memory, solution, residual, inliers, initial is coarse.pose,
+                                   sum(_jump(pose, prior)))
+            if best is None or candidate.beats(best, gates.tie_inliers):
                 best = candidate
         if best is None:
             return FrameResult(None, TrackStatus.REJECTED, residual, inliers, matches=coarse.matches, reason=reason)
-        memory, solution, residual, inliers, _ = best
+        memory, solution, residual, inliers = best.memory, best.solution, best.residual, best.inliers
         pose = solution.poses[0]
         for kf, refined in zip(memory, solution.poses[1:]):
             if not kf.fixed:
                 kf.pose = refined  # memory frames' refined poses are written back
         with self._timed("memory_update"):
             # A wrong pose written into the pool would be trusted by every later frame: only frames tracked from
-            # a motion prior (not just re-localised) with a clear fit may become memory.
-            if not relocalizing and inliers >= gates.insert_min_inliers:
+            # a motion prior (not just re-localised), with a clear dense fit, whose features agree with the
+            # memory frames' may become memory. The dense fit alone cannot tell a symmetric object's spin or a
+            # face sliding along itself; the features chained from the previous frame could carry its drift.
+            if not relocalizing and inliers >= gates.insert_min_inliers and self._memory_agrees(feats, pose,
+                                                                                                 references):
                 self._remember(obs, feats, pose)
         status = TrackStatus.RELOCALIZED if relocalizing else TrackStatus.TRACKED
         self._observed(obs.index, pose)
@@ -342,6 +371,24 @@ class MemoryPoolTracker:
             geo_pairs += [(a, b) for a, b in sorted(links)] + [(b, a) for a, b in sorted(links)]
         return self.graph.optimize(nodes, edges, geo_pairs, self.field, self.model_points)
 
+    def _memory_agrees(self, feats: FrameFeatures, pose: np.ndarray,
+                       references: list[tuple[Keyframe | None, np.ndarray]]) -> bool:
+        """The keyframe consistency check: do the frame's feature matches to memory keyframes (not to the previous
+        frame) land, at the (4,4) object-to-camera `pose`, within the RANSAC inlier distance of the keyframes'
+        canonical points? Needed: insert_min_feature_inliers of them, or half of them when there are fewer (a
+        textureless object has no features to agree or disagree)."""
+        tol = self.cfg.coarse.inlier_mm * 1e-3
+        inv = se3.inverse(pose)
+        agree = total = 0
+        for owner, idx in references:
+            if owner is None or len(idx) == 0:
+                continue
+            x_cur = se3.transform_points(inv, feats.points[idx[:, 0]])
+            x_ref, _ = owner.features.in_object_frame(owner.pose)
+            agree += int((np.linalg.norm(x_cur - x_ref[idx[:, 1]], axis=1) < tol).sum())
+            total += len(idx)
+        return agree >= min(self.cfg.gates.insert_min_feature_inliers, int(np.ceil(0.5 * total)))
+
     def _observed(self, frame: int, pose: np.ndarray) -> None:
         self.motion.update(frame, pose)
         self.history = (self.history + [(frame, pose)])[-(self.cfg.hand_prior.window + 1):]
@@ -360,11 +407,20 @@ class MemoryPoolTracker:
 
         Propagated from the frame at which carrying was established (not frame to frame), so the estimator's
         per-frame jitter does not accumulate in what the object's own observations cannot pin down."""
-        if self.hand is None or not self.cfg.hand_prior.enabled or not self.hand.carried(self.history):
-            self.carry_ref = None
+        if self.hand is None or not self.cfg.hand_prior.enabled or not self.history:
             return None
+        if self.history[-1][0] != self._carry_tested:  # a new tracked frame: test again (hysteresis on release)
+            self._carry_tested = self.history[-1][0]
+            if self.hand.carried(self.history):
+                self._carry_failures = 0
+                if self.carry_ref is None:
+                    self.carry_ref = self.history[-1]
+            elif self.carry_ref is not None:
+                self._carry_failures += 1
+                if self._carry_failures >= self.cfg.hand_prior.release_after:
+                    self.carry_ref, self._carry_failures = None, 0
         if self.carry_ref is None:
-            self.carry_ref = self.history[-1]
+            return None
         ref, pose = self.carry_ref
         return self.hand.propagate(pose, ref, frame)
 

@@ -131,6 +131,35 @@ def test_ransac_without_enough_correspondences_gives_no_pose(correspondences):
     assert est.pose is None and est.inliers < 8 and est.matches == 40
 
 
+def test_ransac_judges_the_inlier_share_per_reference_frame(correspondences):
+    """30 good matches to the previous frame, 170 wrong ones to memory frames of other views: pooled, 15% agree
+    (below min_inlier_fraction 0.25) and the consensus would be thrown away; per reference it is clear."""
+    T, p, n_cam, x, nx, inlier = correspondences
+    rng = np.random.default_rng(3)
+    good = np.flatnonzero(inlier)[:30]
+    wrong = np.arange(170)
+    xw = rng.uniform(-0.05, 0.05, (170, 3))
+    pw = se3.transform_points(T, rng.uniform(-0.05, 0.05, (170, 3)))
+    nw = unit(rng.normal(size=(170, 3)))
+    P = np.concatenate([p[good], pw])
+    N = np.concatenate([n_cam[good], nw])
+    X = np.concatenate([x[good], xw])
+    NX = np.concatenate([nx[good], nw @ T[:3, :3]])
+    cfg = CoarseConfig()
+    assert ransac_pose(P, N, X, NX, cfg, np.random.default_rng(0)).pose is None  # pooled
+    groups = np.concatenate([np.zeros(30, np.int64), 1 + wrong % 4])
+    est = ransac_pose(P, N, X, NX, cfg, np.random.default_rng(0), groups)
+    assert est.pose is not None and pose_error(est.pose, T)[1] < 1.5
+    # Supporters may be spread over references: 3 + 3 + 3 agreeing matches of 4 each pass min_inliers 8 together.
+    few = np.concatenate([good[:9], np.flatnonzero(~inlier)[:3]])
+    spread = np.array([0, 0, 0, 1, 1, 1, 2, 2, 2, 0, 1, 2])
+    assert ransac_pose(p[few], n_cam[few], x[few], nx[few], cfg, np.random.default_rng(0), spread).pose is not None
+    # ... but a reference where most matches disagree lends no support.
+    lone = np.concatenate([good[:8], np.flatnonzero(~inlier)[:40]])
+    one_group = np.zeros(48, np.int64)
+    assert ransac_pose(p[lone], n_cam[lone], x[lone], nx[lone], cfg, np.random.default_rng(0), one_group).pose is None
+
+
 def test_ransac_normal_check_rejects_disagreeing_normals():
     rng = np.random.default_rng(2)
     T = se3.make_pose(so3.random_rotation(rng), np.array([0.0, 0.0, 0.4]))

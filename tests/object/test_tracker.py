@@ -262,3 +262,34 @@ def test_hand_prior_propagates_a_carried_pose_exactly():
     assert gappy.motion(0, 4) is None and gappy.propagate(truth[0], 0, 4) is None
     assert gappy.motion(0, 7) is None  # outside the track
     assert len(PALM_KEYPOINTS) == 5 and PALM_KEYPOINTS[0] == 0
+
+
+def test_hand_prior_carry_test_ignores_rotation_and_frames_without_a_hand():
+    truth = curved_motion(7)
+    # The tracked rotation is wrong (a textureless ball's spin): still carried, judged by the origin's path.
+    spun = [(t, truth[t] @ se3.make_pose(so3.exp(np.array([0.0, 0.0, 0.1 * t])), np.zeros(3))) for t in range(7)]
+    assert hand_riding_with(truth).carried(spun)
+    # The estimator missed the hand in the window's first frames: the test uses the frames that have it.
+    valid = np.ones(7, bool)
+    valid[:2] = False
+    assert hand_riding_with(truth, valid).carried([(t, truth[t]) for t in range(7)])
+    # The tolerance grows with the palm's travel over the window (frames 1-6): 0.35 of it, at least carried_mm.
+    hand = hand_riding_with(truth)
+    travel = 1e3 * np.linalg.norm(hand.palm[6].mean(axis=0) - hand.palm[1].mean(axis=0))
+    assert 0.35 * travel > 15.0
+    off = np.array([0.0, 0.0, 1.0]) * 1e-3 * 0.35 * travel
+    near = [(t, truth[t]) for t in range(6)] + [(6, se3.make_pose(truth[6, :3, :3], truth[6, :3, 3] + 0.9 * off))]
+    far = [(t, truth[t]) for t in range(6)] + [(6, se3.make_pose(truth[6, :3, :3], truth[6, :3, 3] + 1.1 * off))]
+    assert hand.carried(near) and not hand.carried(far)
+
+
+def test_candidates_prefer_the_fit_then_the_features_then_the_smallest_motion():
+    from egoaero.object.tracker import _Candidate
+
+    def cand(inliers: float, features: bool, motion: float) -> _Candidate:
+        return _Candidate([], None, 1.0, inliers, features, motion)  # type: ignore[arg-type]
+
+    assert cand(0.95, False, 50.0).beats(cand(0.80, True, 0.0), tie=0.03)
+    assert cand(0.90, True, 50.0).beats(cand(0.92, False, 0.0), tie=0.03)
+    assert cand(0.90, False, 1.0).beats(cand(0.91, False, 5.0), tie=0.03)
+    assert not cand(0.90, False, 5.0).beats(cand(0.91, False, 1.0), tie=0.03)
