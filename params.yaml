@@ -155,6 +155,12 @@ tracker:
     max_residual_mm: 6.0
     reloc_min_inliers: 12
     reloc_after_frames: 3
+    reloc_turns_deg:
+    - 45.0
+    - 90.0
+    - 135.0
+    - 180.0
+    reloc_hypotheses: 2
     still_deg: 1.0
     still_mm: 2.0
     tie_inliers: 0.03

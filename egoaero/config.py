@@ -92,6 +92,12 @@ def build(cls: type[T], mapping: Any, where: str) -> T:
         if dataclasses.is_dataclass(kind):
             values[name] = build(kind, value, f"{where}.{name}")
             continue
+        if typing.get_origin(kind) is tuple:  # tuple[float, ...]: a YAML list of numbers
+            if not isinstance(value, (list, tuple)) or not all(
+                    isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+                raise ConfigError(f"params: {where}.{name} must be a list of numbers, got {value!r}")
+            values[name] = tuple(float(v) for v in value)
+            continue
         if kind is float and isinstance(value, int) and not isinstance(value, bool):
             value = float(value)
         ok = isinstance(value, kind) and not (kind is not bool and isinstance(value, bool)) \

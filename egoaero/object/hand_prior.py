@@ -79,4 +79,7 @@ class HandMotionPrior:
             return False
         pred = M @ Ta
         miss = float(np.linalg.norm(pred[:3, 3] - Tb[:3, 3])) * 1e3
-        return miss <= max(cfg.carried_mm, cfg.carried_ratio * palm_shift)
+        # The palm must also explain the object's motion better than "it stayed where it was": a hand
+        # reaching for a standing object moves past it by little more than the tolerance.
+        stayed = float(np.linalg.norm(Ta[:3, 3] - Tb[:3, 3])) * 1e3
+        return miss <= max(cfg.carried_mm, cfg.carried_ratio * palm_shift) and miss < stayed

@@ -56,6 +56,9 @@ class GateConfig:
     max_residual_mm: float = 6.0
     reloc_min_inliers: int = 12    # feature inliers a re-localisation needs (no motion prior to check against)
     reloc_after_frames: int = 3    # frames without a pose after which the motion prior is dropped
+    reloc_turns_deg: tuple[float, ...] = (45.0, 90.0, 135.0, 180.0)  # turns tried about each camera axis when
+                                   # re-localising with neither features nor hand
+    reloc_hypotheses: int = 2      # ... of which the best (by the field) are optimised
     still_deg: float = 1.0         # a prediction this close to the last pose is "not moving"
     still_mm: float = 2.0
     insert_min_inliers: float = 0.9  # a frame joins the memory pool only with at least this inlier ratio ...
@@ -229,36 +232,36 @@ class MemoryPoolTracker:
             feats = self.matcher.extract(obs)
         assert self.motion.last is not None
         gap = obs.index - self.motion.last[0]  # frames since the last observed pose
+        last = self.motion.last[1]
         predicted = self.motion.predict(obs.index)
         # After more than a short loss the object may be anywhere: match against the whole pool, trust no prior.
         relocalizing = gap > gates.reloc_after_frames
         with self._timed("coarse"):
             coarse, references = self._coarse(obs, feats, None if relocalizing else predicted, relocalizing)
         carried = self._hand_prediction(obs.index)
-        recentered = None
+        recentered: list[np.ndarray] = []
         if relocalizing and coarse.inliers < gates.reloc_min_inliers:
             coarse = CoarseEstimate(None, coarse.inliers, coarse.matches)
             if carried is None:
-                # Last resort without features or hand: the last pose moved to where the object is seen now.
-                # Only a view the field recognises passes the checks (a symmetric or barely turned object).
-                recentered = self._recentered(obs)
-        if relocalizing and coarse.pose is None and carried is None and recentered is None:
+                # Last resort without features or hand: the last pose moved to where the object is seen now and
+                # turned by the hypotheses the field recognises best. Only a view the field knows passes the
+                # checks (a symmetric object, or one turned by about a tried angle while hidden).
+                recentered = self._turned_hypotheses(obs, self._recentered(obs))
+        if relocalizing and coarse.pose is None and carried is None and not recentered:
             return FrameResult(None, TrackStatus.REJECTED, matches=coarse.matches, reason="no_relocalization")
         if carried is not None and (gap > 1 or coarse.pose is None):
             predicted = carried  # the palm knows better than constant velocity where a carried object went
         starts = [coarse.pose] if coarse.pose is not None else []
-        if recentered is not None:
-            starts.append(recentered)
+        starts += recentered
         if carried is not None and (coarse.pose is None or not self._within_jump(coarse.pose, carried, 1)):
             starts.append(carried)
             if coarse.pose is None and not relocalizing:
-                starts.append(self.motion.last[1])  # the hand may be letting go: the object stays where it was
+                starts.append(last)  # the hand may be letting go: the object stays where it was
         elif carried is None and not relocalizing and (
                 coarse.pose is None or not self._within_jump(coarse.pose, predicted, gap)):
             # No feature consensus, or one far from the motion prediction (repeated texture, a symmetric view):
             # the dense terms decide, from the last pose (what they cannot observe, e.g. a ball's spin, then
             # stays put instead of drifting with an extrapolated velocity) and from the prediction when it moves.
-            last = self.motion.last[1]
             starts.append(last)
             deg, mm = _jump(predicted, last)
             if deg > gates.still_deg or mm > gates.still_mm:
@@ -276,9 +279,11 @@ class MemoryPoolTracker:
             if reason:
                 continue
             # Equally good fits: the one started from the feature consensus wins (evidence beats a prior), then
-            # the smallest motion (from where the palm put the object, else from the last pose) — never the
-            # extrapolated velocity, which would turn unobservable motion into steady drift.
-            prior = carried if carried is not None else self.motion.last[1]
+            # the one nearest the prior: where the palm put the object, else the last rotation at the predicted
+            # position. An extrapolated rotation would turn an unobservable spin into steady drift; a lifted
+            # object's linear velocity is real, and the last position would make a symmetric one lag behind.
+            ahead = last if predicted is None else predicted
+            prior = carried if carried is not None else se3.make_pose(last[:3, :3], ahead[:3, 3])
             candidate = _Candidate(memory, solution, residual, inliers, initial is coarse.pose,
                                    sum(_jump(pose, prior)))
             if best is None or candidate.beats(best, gates.tie_inliers):
@@ -401,6 +406,35 @@ class MemoryPoolTracker:
         pose = prev_pose.copy()
         pose[:3, 3] += obs.centroid() - prev_obs.centroid()
         return pose
+
+    def _turned_hypotheses(self, obs: ObjectObservation, base: np.ndarray | None) -> list[np.ndarray]:
+        """Re-localisation hypotheses without features or hand: the (4,4) `base` pose turned about the visible
+        centroid by reloc_turns_deg about each camera axis, ranked by the share of the frame's points the field
+        puts on the surface; the best reloc_hypotheses of them (base included in the ranking)."""
+        if base is None:
+            return []
+        gates = self.cfg.gates
+        c = obs.centroid()
+        poses = [base]
+        for axis in np.eye(3):
+            for deg in gates.reloc_turns_deg:
+                for sign in (1.0, -1.0):
+                    if sign < 0 and deg % 360 == 180:
+                        continue  # +180 and -180 are the same turn
+                    R = so3.exp(axis * np.radians(sign * deg))
+                    turn = se3.make_pose(R, c - R @ c)
+                    poses.append(turn @ base)
+        if self.field is None or not self.field.ready or len(poses) == 1:
+            return poses[:1]
+        pts = obs.sampled_points().astype(float)
+        tol = 2 * self.cfg.pose_graph.sdf_scale_mm * 1e-3
+        scores = []
+        for T in poses:
+            inv = se3.inverse(T)
+            sdf, _, known = self.field.sdf_and_gradient(pts @ inv[:3, :3].T + inv[:3, 3])
+            scores.append(float((known & (np.abs(sdf) < tol)).mean()))
+        order = np.argsort(-np.array(scores), kind="stable")[: gates.reloc_hypotheses]
+        return [poses[i] for i in order]
 
     def _hand_prediction(self, frame: int) -> np.ndarray | None:
         """Where the palm carried the object to by `frame`, while the recent frames show it moving with the hand.

@@ -293,3 +293,19 @@ def test_candidates_prefer_the_fit_then_the_features_then_the_smallest_motion():
     assert cand(0.90, True, 50.0).beats(cand(0.92, False, 0.0), tie=0.03)
     assert cand(0.90, False, 1.0).beats(cand(0.91, False, 5.0), tie=0.03)
     assert not cand(0.90, False, 5.0).beats(cand(0.91, False, 1.0), tie=0.03)
+
+
+def test_relocalization_hypotheses_find_a_turn_the_field_recognises(easy, poses):
+    """Without features or a hand, the last pose turned by a tried angle about a camera axis: when the object
+    really turned by 90 degrees about the optical axis, the field ranks that hypothesis first."""
+    observations, tracker, results = easy
+    t = 12
+    est = results[t].pose
+    c = observations[t].centroid()
+    R = so3.exp(np.radians(90.0) * np.array([0.0, 0.0, 1.0]))
+    stale = se3.make_pose(R, c - R @ c) @ est  # where the object would be had it not turned back
+    hyps = tracker._turned_hypotheses(observations[t], stale)
+    assert len(hyps) == TrackerConfig().gates.reloc_hypotheses
+    rot, trans = pose_errors(hyps[0], poses[t], results[0].pose, poses[0])
+    assert rot < 2.0 and trans < 3.0, f"{rot:.2f} deg, {trans:.2f} mm"
+    assert tracker._turned_hypotheses(observations[t], None) == []

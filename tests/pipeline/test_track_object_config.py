@@ -33,3 +33,9 @@ def test_bad_values_name_the_key():
     params = compose()
     params["tracker"]["pose_graph"]["weights"]["geo"] = 2  # ints are fine for floats
     assert tracker_config(params).pose_graph.weights.geo == 2.0
+    # Lists of numbers become tuples of floats; anything else names the key.
+    assert tracker_config(compose(["tracker.gates.reloc_turns_deg=[30,60]"])).gates.reloc_turns_deg == (30.0, 60.0)
+    params = compose()
+    params["tracker"]["gates"]["reloc_turns_deg"] = [30, "x"]
+    with pytest.raises(ConfigError, match="tracker.gates.reloc_turns_deg must be a list of numbers"):
+        tracker_config(params)
