@@ -44,6 +44,22 @@ stages:
         - tracker
       outs:
         - runs/${key}/track_object
+  reconstruct_object:
+    foreach: ${sequences}
+    do:
+      cmd: python stages/reconstruct_object.py ${item.path} runs/${key}
+      deps:
+        - ${item.path}
+        - runs/${key}/track_object
+        - stages/reconstruct_object.py
+        - egoaero/recon
+        - egoaero/object
+        - egoaero/pipeline/reconstruct_object.py
+      params:
+        - recon
+        - tracker.observation
+      outs:
+        - runs/${key}/reconstruct_object
   score:
     foreach: ${sequences}
     do:
@@ -52,6 +68,7 @@ stages:
         - ${item.path}
         - runs/${key}/ingest
         - runs/${key}/track_object
+        - runs/${key}/reconstruct_object
         - stages/score.py
         - egoaero/pipeline/score.py
         - egoaero/metrics

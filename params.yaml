@@ -186,6 +186,48 @@ tracker:
     kernel: huber
     kernel_scale: 0.005
     min_inlier_ratio: 0.3
+recon:
+  method: neural
+  refine: none
+  refine_mesh: ''
+  mesh_resolution: 96
+  neural:
+    frequencies: 6
+    hidden: 64
+    layers: 3
+    truncation: 0.01
+    pixel_stride: 2
+    rays_per_step: 1024
+    surface_samples: 4
+    free_samples: 4
+    eikonal_points: 1024
+    iterations: 1500
+    learning_rate: 0.005
+    margin: 0.2
+    weights:
+      surf: 10.0
+      free: 1.0
+      occ: 1.0
+      rgb: 0.1
+      eik: 0.1
+      support: 1.0
+    device: cpu
+    seed: 0
+  tsdf:
+    voxel_size: 0.002
+    truncation: 0.008
+    extent_factor: 1.6
+  align:
+    samples: 4000
+    iterations: 40
+    kernel_mm: 2.0
+    trim: 0.9
+    stop_rel: 1.0e-05
+    seed: 0
+  coacd:
+    threshold: 0.08
+    max_convex_hull: 16
+    seed: 0
 score:
   auc_max_distance: 0.1
   mesh_samples: 20000

@@ -5,5 +5,6 @@ defaults:
   - synth: default
   - ingest: default
   - tracker: default
+  - recon: default
   - score: default
   - _self_

@@ -11,9 +11,10 @@ from typing import Any, Callable
 from egoaero.io import RunLayout
 from egoaero.pipeline.ingest import INGEST
 from egoaero.pipeline.stage import Stage, StageContext
+from egoaero.pipeline.reconstruct_object import RECONSTRUCT_OBJECT
 from egoaero.pipeline.track_object import TRACK_OBJECT
 
-STAGES: tuple[Stage, ...] = (INGEST, TRACK_OBJECT)
+STAGES: tuple[Stage, ...] = (INGEST, TRACK_OBJECT, RECONSTRUCT_OBJECT)
 STAGE_NAMES: tuple[str, ...] = tuple(s.name for s in STAGES)
 
 

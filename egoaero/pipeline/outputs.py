@@ -17,8 +17,12 @@ OBJECT_KEYFRAMES = "track_object/keyframes.npz"
 # cloud (npz: points (N,3), normals (N,3), canonical object frame, metres) for the reconstruction stage
 OBJECT_FIELD = "track_object/field.npz"
 OBJECT_CLOUD = "track_object/object_cloud.npz"
-# reconstruct_object: final mesh in the canonical object frame, metres
+# reconstruct_object: final mesh M_O and coarse mesh M_coarse in the canonical object frame, metres; convex parts
+# for simulation (part_000.obj ...) with the coacd parameters (params.json); per-mesh stats (JSON)
 OBJECT_MESH = "reconstruct_object/object.obj"
+OBJECT_COARSE_MESH = "reconstruct_object/object_coarse.obj"
+OBJECT_COLLISION_DIR = "reconstruct_object/collision"
+OBJECT_MESH_STATS = "reconstruct_object/mesh_stats.json"
 # hand: joints (T,21,3) camera frame, metres, before and after the depth correction; valid (T,) bool
 HAND_JOINTS_BEFORE = "hand/joints_before.npy"
 HAND_JOINTS_AFTER = "hand/joints.npy"

@@ -1,0 +1,84 @@
+"""Stage `reconstruct_object`: the object mesh without CAD, from track_object's keyframes and optimized poses
+(egoaero.recon): M_coarse from the neural object field (or the TSDF baseline), the optional refinement by an
+external mesh, and convex parts for simulation.
+
+Inputs: the sequence (RGB-D, masks) and track_object/keyframes.npz. Outputs: egoaero.pipeline.outputs
+OBJECT_COARSE_MESH, OBJECT_MESH, OBJECT_COLLISION_DIR, OBJECT_MESH_STATS.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from typing import Any
+
+import numpy as np
+
+from egoaero.config import ConfigError, build
+from egoaero.io import Sequence, SequenceError, atomic_write_json
+from egoaero.object.observation import ObservationConfig, observe
+from egoaero.pipeline import outputs
+from egoaero.pipeline.stage import Stage, StageContext
+from egoaero.pipeline.track_object import tracker_config
+from egoaero.recon.neural_field import View
+from egoaero.recon.reconstruct import ReconConfig, coarse_mesh, decompose, mesh_stats, refine
+
+
+def recon_config(params: dict[str, Any]) -> ReconConfig:
+    if "recon" not in params:
+        raise ConfigError("params: section 'recon' is missing")
+    try:
+        return build(ReconConfig, params["recon"], "recon")
+    except ValueError as err:
+        raise ConfigError(f"params: {err}") from None
+
+
+def keyframe_views(seq: Sequence, frames: np.ndarray, poses: np.ndarray, cfg: ObservationConfig) -> list[View]:
+    """The keyframes' object crops (as the tracker saw them) with their optimized object-to-camera poses."""
+    views = []
+    for i, pose in zip(frames, poses):
+        obs = observe(int(i), seq.rgb(int(i)), seq.depth(int(i)), seq.K, seq.object_mask(int(i)),
+                      seq.hand_mask(int(i)), cfg)
+        if obs.empty:
+            continue
+        views.append(View(obs.depth, obs.K, np.asarray(pose, float), obs.object_mask, obs.hand_mask, obs.gray))
+    return views
+
+
+def _reconstruct_object(ctx: StageContext) -> dict[str, Any]:
+    cfg = recon_config(ctx.params)
+    observation = tracker_config(ctx.params).observation
+    seq = Sequence.open(ctx.sequence)
+    path = ctx.run.root / outputs.OBJECT_KEYFRAMES
+    if not path.is_file():
+        raise SequenceError(path, "reconstruct_object needs track_object's keyframes (run track_object first)")
+    with np.load(path) as kf:
+        frames, poses = kf["frames"], kf["poses"]
+    if len(frames) == 0:
+        raise SequenceError(path, "the tracker kept no keyframe: nothing to reconstruct from")
+    t0 = time.perf_counter()
+    views = keyframe_views(seq, frames, poses, observation)
+    t1 = time.perf_counter()
+    coarse, info = coarse_mesh(views, cfg)
+    t2 = time.perf_counter()
+    final, aligned = refine(coarse, cfg)
+    parts = decompose(final, cfg.coacd)
+    t3 = time.perf_counter()
+    coarse.export(ctx.output(outputs.OBJECT_COARSE_MESH))
+    final.export(ctx.output(outputs.OBJECT_MESH))
+    collision = ctx.output(outputs.OBJECT_COLLISION_DIR)
+    collision.mkdir()
+    for k, part in enumerate(parts):
+        part.export(collision / f"part_{k:03d}.obj")
+    atomic_write_json(collision / "params.json", dataclasses.asdict(cfg.coacd))
+    stats = {"method": cfg.method, "refine": cfg.refine, "keyframes": len(views), "coarse": mesh_stats(coarse),
+             "final": mesh_stats(final), "convex_parts": len(parts), **info,
+             "seconds": {"views": round(t1 - t0, 3), "coarse_mesh": round(t2 - t1, 3),
+                         "refine_and_decompose": round(t3 - t2, 3)}}
+    if aligned is not None:
+        stats["alignment"] = {"scale": aligned.transform.scale, "trimmed_mm": aligned.trimmed_mm}
+    atomic_write_json(ctx.output(outputs.OBJECT_MESH_STATS), stats)
+    return stats
+
+
+RECONSTRUCT_OBJECT = Stage("reconstruct_object", _reconstruct_object)

@@ -1,0 +1,327 @@
+"""The online neural object field Ω_Θ: an SDF (and grey value) MLP in the canonical object frame, trained from
+keyframe RGB-D observations aligned by the tracker's poses with occlusion-aware ray supervision
+(paper: L_obj = λ_surf L_surf + λ_free L_free + λ_occ L_occ + λ_rgb L_rgb + λ_eik L_eik).
+
+Rays come from the keyframes' pixels, each of one kind:
+
+- object pixels with depth: samples within ±truncation of the measured surface regress the projective signed
+  distance (L_surf); samples in front of it, beyond the truncation, must read at least the truncation (L_free);
+  the surface sample's grey value is regressed by the colour head (L_rgb);
+- background pixels with depth (neither object nor hand): everything in front of the measured depth is outside
+  the object (L_free as a hinge at 0 — the ray may graze the object, so no distance is implied);
+- hand pixels: the hand occludes; only the space in front of it is known to be empty, and nothing behind it is
+  supervised (L_occ, a hinge at 0). Pixels without depth supervise nothing.
+
+L_eik keeps |∇Ω| = 1 at random points in the volume. The network is a residual on a sphere's SDF around the
+observed points (geometric initialisation), so unobserved space is closed smoothly instead of left open; an
+optional support plane (the table the object stood on) adds "below the plane is outside" samples.
+
+Implements :class:`egoaero.object.field.ObjectField`, so tracking's E_sdf can use it.
+Written by hand: no maintained library trains an SDF from posed, masked RGB-D with these losses on CPU.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+import trimesh
+from skimage.measure import marching_cubes
+
+from egoaero.geometry import se3
+from egoaero.object.field import FieldSample
+
+
+@dataclass(frozen=True)
+class LossWeights:
+    surf: float = 10.0
+    free: float = 1.0
+    occ: float = 1.0
+    rgb: float = 0.1
+    eik: float = 0.1
+    support: float = 1.0
+
+
+@dataclass(frozen=True)
+class NeuralFieldConfig:
+    """conf/recon/default.yaml `neural`."""
+
+    frequencies: int = 6          # positional-encoding octaves
+    hidden: int = 64
+    layers: int = 3
+    truncation: float = 0.01      # metres: half-width of the surface band
+    pixel_stride: int = 2         # keyframe pixels used: every stride-th row and column
+    rays_per_step: int = 1024
+    surface_samples: int = 4      # per object ray, in the band
+    free_samples: int = 4         # per ray, in front of the band / the occluder
+    eikonal_points: int = 1024
+    iterations: int = 1500
+    learning_rate: float = 5e-3
+    margin: float = 0.2           # bounding box grown by this share of its size
+    weights: LossWeights = field(default_factory=LossWeights)
+    device: str = "cpu"
+    seed: int = 0
+
+
+@dataclass
+class View:
+    """One keyframe observation. Arrays in the (crop) image grid, h x w.
+
+    Attributes:
+        depth: (h,w) float depth along the camera z axis, metres, 0 = invalid.
+        K: (3,3) intrinsics of that grid, pixels.
+        pose: (4,4) canonical-object-to-camera pose, metres.
+        object_mask: (h,w) bool.
+        hand_mask: (h,w) bool or None.
+        gray: (h,w) uint8 grey image or None (no L_rgb from this view).
+    """
+
+    depth: np.ndarray
+    K: np.ndarray
+    pose: np.ndarray
+    object_mask: np.ndarray
+    hand_mask: np.ndarray | None = None
+    gray: np.ndarray | None = None
+
+
+_OBJECT, _BACKGROUND, _OCCLUDER = 0, 1, 2
+
+
+@dataclass
+class _Rays:
+    """All supervision rays in the canonical frame: origins (R,3), unit directions (R,3), range along the ray to
+    the measured surface (R,) metres, kind (R,) and grey value (R,) in [0,1] (NaN: none)."""
+
+    origin: np.ndarray
+    direction: np.ndarray
+    distance: np.ndarray
+    kind: np.ndarray
+    gray: np.ndarray
+
+
+def _rays(views: list[View], stride: int) -> _Rays:
+    out: dict[str, list[np.ndarray]] = {k: [] for k in ("o", "d", "r", "k", "g")}
+    for v in views:
+        h, w = v.depth.shape
+        rows, cols = np.mgrid[0:h:stride, 0:w:stride]
+        rows, cols = rows.ravel(), cols.ravel()
+        z = v.depth[rows, cols].astype(float)
+        ok = np.isfinite(z) & (z > 0)
+        obj = v.object_mask[rows, cols]
+        hand = np.zeros_like(obj) if v.hand_mask is None else v.hand_mask[rows, cols]
+        kind = np.where(obj, _OBJECT, np.where(hand, _OCCLUDER, _BACKGROUND))
+        rows, cols, z, kind = rows[ok], cols[ok], z[ok], kind[ok]
+        ray_cam = np.stack([(cols - v.K[0, 2]) / v.K[0, 0], (rows - v.K[1, 2]) / v.K[1, 1], np.ones_like(z)], 1)
+        length = np.linalg.norm(ray_cam, axis=1)
+        inv = se3.inverse(v.pose)
+        out["o"].append(np.broadcast_to(inv[:3, 3], (len(z), 3)))
+        out["d"].append((ray_cam / length[:, None]) @ inv[:3, :3].T)
+        out["r"].append(z * length)
+        out["k"].append(kind)
+        gray = np.full(len(z), np.nan) if v.gray is None else v.gray[rows, cols].astype(float) / 255.0
+        out["g"].append(np.where(kind == _OBJECT, gray, np.nan))
+    cat = {k: np.concatenate(x) if x else np.zeros((0, 3) if k in "od" else 0) for k, x in out.items()}
+    return _Rays(cat["o"], cat["d"], cat["r"], cat["k"].astype(np.int64), cat["g"])
+
+
+class _Network(torch.nn.Module):
+    """Positional encoding -> MLP -> (SDF residual, grey value)."""
+
+    def __init__(self, cfg: NeuralFieldConfig) -> None:
+        super().__init__()
+        self.freqs = 2.0 ** torch.arange(cfg.frequencies, dtype=torch.float32) * np.pi
+        width = 3 + 6 * cfg.frequencies
+        layers: list[torch.nn.Module] = []
+        for _ in range(cfg.layers):
+            layers += [torch.nn.Linear(width, cfg.hidden), torch.nn.Softplus(beta=100)]
+            width = cfg.hidden
+        self.trunk = torch.nn.Sequential(*layers)
+        self.sdf = torch.nn.Linear(width, 1)
+        self.gray = torch.nn.Linear(width, 1)
+        torch.nn.init.zeros_(self.sdf.weight)  # starts as the sphere prior exactly
+        torch.nn.init.zeros_(self.sdf.bias)
+
+    def forward(self, u: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """u: (N,3) normalised coordinates in [-1,1]^3 -> (N,) SDF residual (normalised units), (N,) grey."""
+        x = u[:, :, None] * self.freqs.to(u.device)
+        h = self.trunk(torch.cat([u, torch.sin(x).flatten(1), torch.cos(x).flatten(1)], dim=1))
+        return self.sdf(h)[:, 0], torch.sigmoid(self.gray(h)[:, 0])
+
+
+class NeuralObjectField:
+    """Ω_Θ in the canonical object frame (metres). Build with :meth:`fit`."""
+
+    def __init__(self, cfg: NeuralFieldConfig, center: np.ndarray, half_extent: float, radius: float) -> None:
+        self.cfg = cfg
+        self.center = np.asarray(center, float)
+        self.half_extent = float(half_extent)  # the cube [center ± half_extent] is where the field is known
+        self.radius = float(radius)            # the sphere prior's radius, metres
+        torch.manual_seed(cfg.seed)
+        self.device = torch.device(cfg.device)
+        self.net = _Network(cfg).to(self.device)
+        self.losses: dict[str, float] = {}
+        self._trained = False
+
+    # -- the SDF -------------------------------------------------------------------------------------------------
+
+    def _sdf_torch(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """x (N,3) metres -> SDF (N,) metres and grey (N,)."""
+        c = torch.as_tensor(self.center, dtype=torch.float32, device=x.device)
+        u = (x - c) / self.half_extent
+        residual, gray = self.net(u)
+        prior = torch.linalg.norm(x - c, dim=1) - self.radius
+        return prior + residual * self.half_extent, gray
+
+    @property
+    def ready(self) -> bool:
+        return self._trained
+
+    def sdf(self, points: np.ndarray) -> np.ndarray:
+        """(N,3) canonical points -> (N,) SDF, metres, NaN outside the known cube."""
+        s, _, known = self.sdf_and_gradient(points, with_gradient=False)
+        return np.where(known, s, np.nan)
+
+    def sdf_and_gradient(self, points: np.ndarray, with_gradient: bool = True) -> FieldSample:
+        pts = np.asarray(points, float).reshape(-1, 3)
+        known = np.all(np.abs(pts - self.center) <= self.half_extent, axis=1)
+        sdf = np.zeros(len(pts))
+        grad = np.zeros((len(pts), 3))
+        if known.any():
+            x = torch.as_tensor(pts[known], dtype=torch.float32, device=self.device)
+            with torch.enable_grad():
+                x.requires_grad_(with_gradient)
+                s, _ = self._sdf_torch(x)
+                if with_gradient:
+                    (g,) = torch.autograd.grad(s.sum(), x)
+                    grad[known] = g.detach().cpu().numpy()
+            sdf[known] = s.detach().cpu().numpy()
+        return FieldSample(sdf, grad, known)
+
+    # -- training ------------------------------------------------------------------------------------------------
+
+    @classmethod
+    def fit(cls, views: list[View], cfg: NeuralFieldConfig,
+            support_plane: tuple[np.ndarray, float] | None = None) -> NeuralObjectField:
+        """Train the field on the views' rays.
+
+        Args:
+            support_plane: (n (3,), d) in the canonical frame, n^T x + d = 0, n pointing away from the object:
+                points with n^T x + d > 0 (beyond the table) are outside the object. None: no support prior.
+        """
+        if not views:
+            raise ValueError("the neural object field needs at least one keyframe view")
+        rays = _rays(views, cfg.pixel_stride)
+        obj = rays.kind == _OBJECT
+        if obj.sum() < 50:
+            raise ValueError(f"the keyframes hold only {int(obj.sum())} object pixels with depth (need >= 50)")
+        surface = rays.origin[obj] + rays.direction[obj] * rays.distance[obj, None]
+        lo, hi = np.percentile(surface, 1, axis=0), np.percentile(surface, 99, axis=0)
+        center = 0.5 * (lo + hi)
+        half = 0.5 * float((hi - lo).max()) * (1.0 + cfg.margin) + cfg.truncation
+        radius = 0.5 * float(np.median(np.linalg.norm(surface - center, axis=1)))
+        field_ = cls(cfg, center, half, radius)
+        field_._train(rays, support_plane)
+        return field_
+
+    def _train(self, rays: _Rays, support_plane: tuple[np.ndarray, float] | None) -> None:
+        cfg, dev = self.cfg, self.device
+        gen = torch.Generator().manual_seed(cfg.seed)
+        T = lambda a: torch.as_tensor(a, dtype=torch.float32, device=dev)  # noqa: E731
+        o, d, r, kind, gray = T(rays.origin), T(rays.direction), T(rays.distance), \
+            torch.as_tensor(rays.kind, device=dev), T(rays.gray)
+        # Only rays that reach the field's cube can say anything about it.
+        c = T(self.center)
+        mid = o + d * ((c - o) * d).sum(1, keepdim=True)
+        near = torch.linalg.norm(mid - c, dim=1) < self.half_extent * np.sqrt(3)
+        idx_all = torch.nonzero(near).flatten()
+        opt = torch.optim.Adam(self.net.parameters(), lr=cfg.learning_rate)
+        sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, cfg.iterations, eta_min=cfg.learning_rate * 0.05)
+        w, tr = cfg.weights, cfg.truncation
+        box_lo = T(self.center - self.half_extent)
+        sums: dict[str, float] = {}
+        for _ in range(cfg.iterations):
+            pick = idx_all[torch.randint(len(idx_all), (cfg.rays_per_step,), generator=gen)]
+            ob, db, rb, kb, gb = o[pick], d[pick], r[pick], kind[pick], gray[pick]
+            is_obj = kb == _OBJECT
+            terms: dict[str, torch.Tensor] = {}
+            # L_surf: the measured surface point reads 0; samples in the band around it have the sign of their
+            # side and a magnitude at most their distance along the ray (the projective distance bounds the
+            # true one from above: it is larger by 1/cos of the incidence angle).
+            if is_obj.any():
+                n_s = cfg.surface_samples
+                off = (torch.rand((int(is_obj.sum()), n_s), generator=gen) * 2 - 1) * tr
+                off[:, 0] = 0.0
+                t = rb[is_obj, None] + off
+                x = ob[is_obj, None] + db[is_obj, None] * t[..., None]
+                s, g = self._sdf_torch(x.reshape(-1, 3))
+                s = s.reshape(-1, n_s)
+                side = -torch.sign(off[:, 1:])  # + in front of the surface (outside), - behind it
+                band = torch.relu(-s[:, 1:] * side) ** 2 + torch.relu(s[:, 1:].abs() - off[:, 1:].abs()) ** 2
+                terms["surf"] = ((s[:, 0] ** 2).mean() + band.mean()) / tr**2
+                # L_rgb: the grey value at the surface sample nearest the measurement.
+                has = torch.isfinite(gb[is_obj])
+                if has.any():
+                    g0 = g.reshape(-1, n_s)[:, 0]  # the measured surface point
+                    terms["rgb"] = ((g0[has] - gb[is_obj][has]) ** 2).mean()
+            # L_free / L_occ: samples in front of the surface (object: beyond the band, at least the truncation
+            # away; background and occluder rays: anything before the measurement, outside the object).
+            n_f = cfg.free_samples
+            frac = torch.rand((len(pick), n_f), generator=gen)
+            end = torch.where(is_obj, rb - 2 * tr, rb - tr)
+            start = torch.clamp(end - 2 * self.half_extent * np.sqrt(3), min=0.05)
+            t = start[:, None] + frac * torch.clamp(end - start, min=0.0)[:, None]
+            x = ob[:, None] + db[:, None] * t[..., None]
+            s, _ = self._sdf_torch(x.reshape(-1, 3))
+            s = s.reshape(-1, n_f)
+            inside_box = torch.all((x - c).abs() <= self.half_extent, dim=2)
+            hinge_obj = torch.relu(tr - s) / tr
+            hinge_zero = torch.relu(-s) / tr
+            for name, mask, h in (("free", is_obj[:, None] & inside_box, hinge_obj),
+                                  ("free_bg", (kb == _BACKGROUND)[:, None] & inside_box, hinge_zero),
+                                  ("occ", (kb == _OCCLUDER)[:, None] & inside_box, hinge_zero)):
+                if mask.any():
+                    terms[name] = (h[mask] ** 2).mean()
+            # L_eik at random points of the cube.
+            xe = box_lo + torch.rand((cfg.eikonal_points, 3), generator=gen) * (2 * self.half_extent)
+            xe.requires_grad_(True)
+            se, _ = self._sdf_torch(xe)
+            (ge,) = torch.autograd.grad(se.sum(), xe, create_graph=True)
+            terms["eik"] = ((torch.linalg.norm(ge, dim=1) - 1.0) ** 2).mean()
+            if support_plane is not None:
+                n_p, d_p = T(support_plane[0]), float(support_plane[1])
+                xs = box_lo + torch.rand((cfg.eikonal_points, 3), generator=gen) * (2 * self.half_extent)
+                beyond = xs @ n_p + d_p > 0
+                if beyond.any():
+                    sp, _ = self._sdf_torch(xs[beyond])
+                    terms["support"] = (torch.relu(-sp) / tr).pow(2).mean()
+            weight = {"surf": w.surf, "rgb": w.rgb, "free": w.free, "free_bg": w.free, "occ": w.occ,
+                      "eik": w.eik, "support": w.support}
+            loss = sum(weight[k] * v for k, v in terms.items())
+            opt.zero_grad()
+            loss.backward()  # type: ignore[union-attr]
+            opt.step()
+            sched.step()
+            for k, v in terms.items():
+                value = float(v.detach())
+                sums[k] = 0.9 * sums.get(k, value) + 0.1 * value
+        self.losses = {k: round(v, 5) for k, v in sums.items()}
+        self._trained = True
+
+
+def extract_mesh(field: NeuralObjectField, resolution: int = 96, chunk: int = 65536) -> trimesh.Trimesh | None:
+    """Marching cubes on the field's zero level set over its cube, canonical frame, metres (None when the level
+    set is empty; egoaero.recon.reconstruct.clean keeps its largest part)."""
+    axis = np.linspace(-field.half_extent, field.half_extent, resolution)
+    grid = np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), axis=-1).reshape(-1, 3) + field.center
+    values = np.empty(len(grid))
+    with torch.no_grad():
+        for s0 in range(0, len(grid), chunk):
+            x = torch.as_tensor(grid[s0:s0 + chunk], dtype=torch.float32, device=field.device)
+            values[s0:s0 + chunk] = field._sdf_torch(x)[0].cpu().numpy()
+    volume = values.reshape(resolution, resolution, resolution)
+    if volume.min() >= 0 or volume.max() <= 0:
+        return None
+    step = axis[1] - axis[0]
+    verts, faces, _, _ = marching_cubes(volume, level=0.0, spacing=(step, step, step))
+    return trimesh.Trimesh(verts + field.center - field.half_extent, faces, process=True)

@@ -1,0 +1,136 @@
+"""Coarse-to-fine object mesh without CAD: the neural object field's zero level set (or the TSDF baseline) from
+the tracker's keyframes, cleaned; optionally a finer external mesh aligned onto it; a convex decomposition for
+simulation. All meshes in the canonical object frame, metres."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import coacd
+import numpy as np
+import trimesh
+
+from egoaero.object.tsdf import TSDFVolume
+from egoaero.recon.align import AlignConfig, AlignResult, align_similarity
+from egoaero.recon.neural_field import NeuralFieldConfig, NeuralObjectField, View, extract_mesh
+
+METHODS = ("neural", "tsdf")
+REFINERS = ("none", "mesh_file")
+
+
+@dataclass(frozen=True)
+class TsdfBaselineConfig:
+    """conf/recon/default.yaml `tsdf` (recon.method=tsdf)."""
+
+    voxel_size: float = 0.002
+    truncation: float = 0.008
+    extent_factor: float = 1.6     # cube side = this x the observed points' extent
+
+
+@dataclass(frozen=True)
+class DecompositionConfig:
+    """coacd parameters (conf/recon/default.yaml `coacd`); recorded next to the parts."""
+
+    threshold: float = 0.08
+    max_convex_hull: int = 16
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class ReconConfig:
+    method: str = "neural"
+    refine: str = "none"
+    refine_mesh: str = ""          # recon.refine=mesh_file: path of the external (e.g. SAM3D) mesh
+    mesh_resolution: int = 96      # marching-cubes grid of the neural field, per axis
+    neural: NeuralFieldConfig = field(default_factory=NeuralFieldConfig)
+    tsdf: TsdfBaselineConfig = field(default_factory=TsdfBaselineConfig)
+    align: AlignConfig = field(default_factory=AlignConfig)
+    coacd: DecompositionConfig = field(default_factory=DecompositionConfig)
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise ValueError(f"recon.method must be one of {', '.join(METHODS)}, got {self.method!r}")
+        if self.refine not in REFINERS:
+            raise ValueError(f"recon.refine must be one of {', '.join(REFINERS)}, got {self.refine!r}")
+        if self.refine == "mesh_file" and not self.refine_mesh:
+            raise ValueError("recon.refine=mesh_file needs recon.refine_mesh=PATH (the external mesh file)")
+
+
+def clean(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
+    """The largest connected component (by surface area), merged vertices, consistent outward normals."""
+    mesh = mesh.copy()
+    mesh.merge_vertices()
+    parts = mesh.split(only_watertight=False)
+    if len(parts) > 1:
+        mesh = max(parts, key=lambda m: m.area)
+    trimesh.repair.fix_normals(mesh)
+    return mesh
+
+
+def mesh_stats(mesh: trimesh.Trimesh) -> dict[str, Any]:
+    """Volume (m^3, watertight meshes only), extents (m), watertightness, sizes."""
+    return {"watertight": bool(mesh.is_watertight),
+            "volume_m3": float(mesh.volume) if mesh.is_watertight else None,
+            "extents_m": [float(x) for x in mesh.extents],
+            "vertices": int(len(mesh.vertices)), "faces": int(len(mesh.faces))}
+
+
+def coarse_mesh(views: list[View], cfg: ReconConfig) -> tuple[trimesh.Trimesh, dict[str, Any]]:
+    """M_coarse from the keyframe views by the configured method, cleaned; plus what the method reports."""
+    if cfg.method == "neural":
+        fieldn = NeuralObjectField.fit(views, cfg.neural)
+        mesh = extract_mesh(fieldn, cfg.mesh_resolution)
+        info: dict[str, Any] = {"losses": fieldn.losses}
+    else:
+        mesh, info = _tsdf_mesh(views, cfg.tsdf), {}
+    if mesh is None or len(mesh.faces) == 0:
+        raise ValueError(f"recon.method={cfg.method}: the keyframes gave no surface")
+    return clean(mesh), info
+
+
+def _tsdf_mesh(views: list[View], cfg: TsdfBaselineConfig) -> trimesh.Trimesh | None:
+    """The baseline: the keyframes fused into a TSDF volume (egoaero.object.tsdf), marching cubes of what was
+    observed (it cannot fill what no view saw)."""
+    pts = []
+    for v in views:
+        rows, cols = np.nonzero(v.object_mask & (v.depth > 0))
+        z = v.depth[rows, cols].astype(float)
+        cam = np.stack([(cols - v.K[0, 2]) / v.K[0, 0] * z, (rows - v.K[1, 2]) / v.K[1, 1] * z, z], axis=1)
+        inv = np.linalg.inv(v.pose)
+        pts.append(cam @ inv[:3, :3].T + inv[:3, 3])
+    cloud = np.concatenate(pts)
+    lo, hi = np.percentile(cloud, 1, axis=0), np.percentile(cloud, 99, axis=0)
+    extent = cfg.extent_factor * float((hi - lo).max())
+    volume = TSDFVolume.around(0.5 * (lo + hi), extent, cfg.voxel_size, cfg.truncation, max_dims=256)
+    for v in views:
+        volume.integrate(v.depth, v.K, v.pose, v.object_mask, v.hand_mask)
+    return volume.extract_mesh()
+
+
+def refine(coarse: trimesh.Trimesh, cfg: ReconConfig) -> tuple[trimesh.Trimesh, AlignResult | None]:
+    """M_O: the external mesh aligned onto M_coarse by a similarity (recon.refine=mesh_file), else M_coarse."""
+    if cfg.refine == "none":
+        return coarse, None
+    path = Path(cfg.refine_mesh)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: recon.refine_mesh names no file (expected a mesh: .obj/.ply/.glb)")
+    external = trimesh.load(str(path), force="mesh")
+    if not isinstance(external, trimesh.Trimesh) or len(external.faces) == 0:
+        raise ValueError(f"{path}: not a triangle mesh")
+    rng_seed = cfg.align.seed
+    source = np.asarray(external.sample(cfg.align.samples, seed=rng_seed))
+    target = np.asarray(coarse.sample(cfg.align.samples, seed=rng_seed + 1))
+    result = align_similarity(source, target, cfg.align)
+    aligned = external.copy()
+    aligned.apply_transform(result.transform.matrix())
+    return clean(aligned), result
+
+
+def decompose(mesh: trimesh.Trimesh, cfg: DecompositionConfig) -> list[trimesh.Trimesh]:
+    """Convex parts for simulation (coacd)."""
+    coacd.set_log_level("error")
+    parts = coacd.run_coacd(coacd.Mesh(np.asarray(mesh.vertices), np.asarray(mesh.faces)),
+                            threshold=cfg.threshold, max_convex_hull=cfg.max_convex_hull, seed=cfg.seed)
+    return [trimesh.Trimesh(v, f, process=True) for v, f in parts]
