@@ -191,6 +191,7 @@ recon:
   refine: none
   refine_mesh: ''
   mesh_resolution: 96
+  frame_stride: 0
   neural:
     frequencies: 6
     hidden: 64

@@ -4,6 +4,8 @@ method: neural             # neural | tsdf (the TSDF-fusion baseline)
 refine: none               # none | mesh_file (align an external, e.g. SAM3D, mesh onto M_coarse)
 refine_mesh: ""            # recon.refine=mesh_file: path of that mesh
 mesh_resolution: 96        # marching-cubes grid per axis over the field's cube
+frame_stride: 0            # views: the keyframes only; N > 0 adds every Nth tracked frame (measured worse on the
+                           # demos: 4.2 -> 9.4 mm Chamfer on the mug, small pose errors thicken the surface)
 neural:                    # Omega_theta: positional encoding + MLP (SDF residual on a sphere prior, grey value)
   frequencies: 6
   hidden: 64

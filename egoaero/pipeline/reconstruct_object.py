@@ -2,7 +2,7 @@
 (egoaero.recon): M_coarse from the neural object field (or the TSDF baseline), the optional refinement by an
 external mesh, and convex parts for simulation.
 
-Inputs: the sequence (RGB-D, masks) and track_object/keyframes.npz. Outputs: egoaero.pipeline.outputs
+Inputs: the sequence (RGB-D, masks) and track_object's keyframes, poses and status. Outputs: egoaero.pipeline.outputs
 OBJECT_COARSE_MESH, OBJECT_MESH, OBJECT_COLLISION_DIR, OBJECT_MESH_STATS.
 """
 
@@ -17,6 +17,7 @@ import numpy as np
 from egoaero.config import ConfigError, build
 from egoaero.io import Sequence, SequenceError, atomic_write_json
 from egoaero.object.observation import ObservationConfig, observe
+from egoaero.object.result import TrackStatus
 from egoaero.pipeline import outputs
 from egoaero.pipeline.stage import Stage, StageContext
 from egoaero.pipeline.track_object import tracker_config
@@ -45,6 +46,22 @@ def keyframe_views(seq: Sequence, frames: np.ndarray, poses: np.ndarray, cfg: Ob
     return views
 
 
+def _with_tracked_frames(ctx: StageContext, frames: np.ndarray, poses: np.ndarray, stride: int
+                         ) -> tuple[np.ndarray, np.ndarray]:
+    """The keyframes plus every stride-th frame the tracker observed (tracked or re-localised, not interpolated),
+    with their (4,4) object-to-camera poses: the memory pool keeps few views, and the field's free space and
+    visual hull need the views between them. stride 0: keyframes only."""
+    if stride <= 0:
+        return frames, poses
+    status = np.load(ctx.run.root / outputs.OBJECT_STATUS)
+    tracked = np.load(ctx.run.root / outputs.OBJECT_POSES)
+    observed = np.isin(status, [s.value for s in TrackStatus if s.observed])
+    extra = [t for t in np.flatnonzero(observed)[::stride] if t not in set(frames.tolist())]
+    order = np.argsort(np.concatenate([frames, extra]), kind="stable")
+    return (np.concatenate([frames, extra]).astype(np.int64)[order],
+            np.concatenate([poses, tracked[extra].reshape(-1, 4, 4)])[order])
+
+
 def _reconstruct_object(ctx: StageContext) -> dict[str, Any]:
     cfg = recon_config(ctx.params)
     observation = tracker_config(ctx.params).observation
@@ -56,6 +73,7 @@ def _reconstruct_object(ctx: StageContext) -> dict[str, Any]:
         frames, poses = kf["frames"], kf["poses"]
     if len(frames) == 0:
         raise SequenceError(path, "the tracker kept no keyframe: nothing to reconstruct from")
+    frames, poses = _with_tracked_frames(ctx, frames, poses, cfg.frame_stride)
     t0 = time.perf_counter()
     views = keyframe_views(seq, frames, poses, observation)
     t1 = time.perf_counter()

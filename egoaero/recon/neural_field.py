@@ -12,7 +12,11 @@ Rays come from the keyframes' pixels, each of one kind:
 - hand pixels: the hand occludes; only the space in front of it is known to be empty, and nothing behind it is
   supervised (L_occ, a hinge at 0). Pixels without depth supervise nothing.
 
-L_eik keeps |∇Ω| = 1 at random points in the volume. The network is a residual on a sphere's SDF around the
+Rays sample space sparsely; L_free also holds at random points of the field's cube that some keyframe sees past
+(a background pixel behind them, or outside the crop that holds the whole visible object): the visual hull.
+
+L_eik keeps |∇Ω| = 1 at random points in the volume, and the faces of the field's cube read outside (so the
+level set closes inside it). The network is a residual on a sphere's SDF around the
 observed points (geometric initialisation), so unobserved space is closed smoothly instead of left open; an
 optional support plane (the table the object stood on) adds "below the plane is outside" samples.
 
@@ -221,10 +225,41 @@ class NeuralObjectField:
         half = 0.5 * float((hi - lo).max()) * (1.0 + cfg.margin) + cfg.truncation
         radius = 0.5 * float(np.median(np.linalg.norm(surface - center, axis=1)))
         field_ = cls(cfg, center, half, radius)
-        field_._train(rays, support_plane)
+        field_._train(rays, support_plane, field_._hull(views))
         return field_
 
-    def _train(self, rays: _Rays, support_plane: tuple[np.ndarray, float] | None) -> None:
+    def _hull(self, views: list[View]) -> list[tuple[torch.Tensor, ...]]:
+        """Per view, what the space-carving test needs: K (3,3), R (3,3), t (3,), and the (h,w) depth of
+        background pixels (0 elsewhere: object, hand, no depth)."""
+        out = []
+        for v in views:
+            hand = np.zeros_like(v.object_mask) if v.hand_mask is None else v.hand_mask
+            bg = np.where(~v.object_mask & ~hand & np.isfinite(v.depth) & (v.depth > 0), v.depth, 0.0)
+            out.append(tuple(torch.as_tensor(a, dtype=torch.float32, device=self.device)
+                             for a in (v.K, v.pose[:3, :3], v.pose[:3, 3], bg)))
+        return out
+
+    @staticmethod
+    def _carved(x: torch.Tensor, hull: list[tuple[torch.Tensor, ...]]) -> torch.Tensor:
+        """(N,) bool: points some view shows to be outside the object — in front of the camera and projecting
+        outside that view's crop (which holds the whole visible object mask) or onto a background pixel whose
+        depth lies behind them (the silhouette's visual hull, from every keyframe at once)."""
+        free = torch.zeros(len(x), dtype=torch.bool, device=x.device)
+        for K, R, t, bg in hull:
+            q = x @ R.T + t
+            z = q[:, 2]
+            front = z > 1e-3
+            zs = torch.where(front, z, torch.ones_like(z))
+            u = torch.round(K[0, 0] * q[:, 0] / zs + K[0, 2]).long()
+            v = torch.round(K[1, 1] * q[:, 1] / zs + K[1, 2]).long()
+            h, w = bg.shape
+            inside = (u >= 0) & (v >= 0) & (u < w) & (v < h)
+            d = bg[v.clamp(0, h - 1), u.clamp(0, w - 1)]
+            free |= front & (~inside | ((d > 0) & (z < d)))
+        return free
+
+    def _train(self, rays: _Rays, support_plane: tuple[np.ndarray, float] | None,
+               hull: list[tuple[torch.Tensor, ...]]) -> None:
         cfg, dev = self.cfg, self.device
         gen = torch.Generator().manual_seed(cfg.seed)
         T = lambda a: torch.as_tensor(a, dtype=torch.float32, device=dev)  # noqa: E731
@@ -288,6 +323,20 @@ class NeuralObjectField:
             se, _ = self._sdf_torch(xe)
             (ge,) = torch.autograd.grad(se.sum(), xe, create_graph=True)
             terms["eik"] = ((torch.linalg.norm(ge, dim=1) - 1.0) ** 2).mean()
+            # Space carving: cube points some keyframe sees past (background behind them, or outside its crop).
+            xh = box_lo + torch.rand((cfg.eikonal_points, 3), generator=gen) * (2 * self.half_extent)
+            carved = self._carved(xh, hull)
+            if carved.any():
+                sh, _ = self._sdf_torch(xh[carved])
+                terms["hull"] = (torch.relu(-sh) / tr).pow(2).mean()
+            # The cube's faces are outside: the zero level set closes inside the cube (a watertight mesh) even
+            # where no ray carved the space a few keyframes never saw.
+            xb = box_lo + torch.rand((cfg.eikonal_points, 3), generator=gen) * (2 * self.half_extent)
+            face = torch.randint(3, (cfg.eikonal_points,), generator=gen)
+            side = torch.randint(2, (cfg.eikonal_points,), generator=gen).float()
+            xb[torch.arange(len(xb)), face] = box_lo[face] + side * 2 * self.half_extent
+            sb, _ = self._sdf_torch(xb)
+            terms["bound"] = (torch.relu(tr - sb) / tr).pow(2).mean()
             if support_plane is not None:
                 n_p, d_p = T(support_plane[0]), float(support_plane[1])
                 xs = box_lo + torch.rand((cfg.eikonal_points, 3), generator=gen) * (2 * self.half_extent)
@@ -296,7 +345,7 @@ class NeuralObjectField:
                     sp, _ = self._sdf_torch(xs[beyond])
                     terms["support"] = (torch.relu(-sp) / tr).pow(2).mean()
             weight = {"surf": w.surf, "rgb": w.rgb, "free": w.free, "free_bg": w.free, "occ": w.occ,
-                      "eik": w.eik, "support": w.support}
+                      "eik": w.eik, "support": w.support, "bound": w.free, "hull": w.free}
             loss = sum(weight[k] * v for k, v in terms.items())
             opt.zero_grad()
             loss.backward()  # type: ignore[union-attr]

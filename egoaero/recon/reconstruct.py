@@ -44,6 +44,7 @@ class ReconConfig:
     refine: str = "none"
     refine_mesh: str = ""          # recon.refine=mesh_file: path of the external (e.g. SAM3D) mesh
     mesh_resolution: int = 96      # marching-cubes grid of the neural field, per axis
+    frame_stride: int = 0          # besides the keyframes, every Nth tracked frame (0: keyframes only)
     neural: NeuralFieldConfig = field(default_factory=NeuralFieldConfig)
     tsdf: TsdfBaselineConfig = field(default_factory=TsdfBaselineConfig)
     align: AlignConfig = field(default_factory=AlignConfig)
