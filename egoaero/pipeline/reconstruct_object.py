@@ -9,6 +9,7 @@ OBJECT_COARSE_MESH, OBJECT_MESH, OBJECT_COLLISION_DIR, OBJECT_MESH_STATS.
 from __future__ import annotations
 
 import dataclasses
+import sys
 import time
 from typing import Any
 
@@ -65,15 +66,21 @@ def _with_tracked_frames(ctx: StageContext, frames: np.ndarray, poses: np.ndarra
 def _reconstruct_object(ctx: StageContext) -> dict[str, Any]:
     cfg = recon_config(ctx.params)
     observation = tracker_config(ctx.params).observation
-    seq = Sequence.open(ctx.sequence)
     path = ctx.run.root / outputs.OBJECT_KEYFRAMES
     if not path.is_file():
         raise SequenceError(path, "reconstruct_object needs track_object's keyframes (run track_object first)")
     with np.load(path) as kf:
         frames, poses = kf["frames"], kf["poses"]
     if len(frames) == 0:
-        raise SequenceError(path, "the tracker kept no keyframe: nothing to reconstruct from")
+        # The object was never tracked (e.g. never seen large enough to start): there is nothing to reconstruct.
+        # Said in the stats and on stderr; no mesh is written, so nothing downstream mistakes a guess for one.
+        print(f"reconstruct_object: {path}: the tracker kept no keyframe, no mesh written", file=sys.stderr)
+        stats: dict[str, Any] = {"method": cfg.method, "keyframes": 0, "mesh": None,
+                                 "reason": "the tracker kept no keyframe"}
+        atomic_write_json(ctx.output(outputs.OBJECT_MESH_STATS), stats)
+        return stats
     frames, poses = _with_tracked_frames(ctx, frames, poses, cfg.frame_stride)
+    seq = Sequence.open(ctx.sequence)
     t0 = time.perf_counter()
     views = keyframe_views(seq, frames, poses, observation)
     t1 = time.perf_counter()

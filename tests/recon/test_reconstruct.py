@@ -63,3 +63,17 @@ def test_decompose_gives_convex_parts_of_the_mesh():
     parts = decompose(box, DecompositionConfig())
     assert parts and all(p.is_convex for p in parts)
     assert abs(sum(p.volume for p in parts) - box.volume) < 0.1 * box.volume
+
+
+def test_a_run_without_keyframes_writes_stats_and_no_mesh(tmp_path):
+    from egoaero.pipeline import outputs, run_stage
+
+    seq = tmp_path / "seq"
+    run = tmp_path / "run"
+    (run / "track_object").mkdir(parents=True)
+    np.savez(run / outputs.OBJECT_KEYFRAMES, frames=np.zeros(0, np.int64), poses=np.zeros((0, 4, 4)),
+             quality=np.zeros(0))
+    seq.mkdir()
+    record = run_stage("reconstruct_object", seq, run, compose())
+    assert record["keyframes"] == 0 and record["mesh"] is None
+    assert (run / outputs.OBJECT_MESH_STATS).is_file() and not (run / outputs.OBJECT_MESH).exists()
