@@ -69,6 +69,13 @@ def section(params: dict[str, Any], name: str, required: dict[str, type | tuple[
     return sec
 
 
+def build_section(cls: type[T], params: dict[str, Any], name: str) -> T:
+    """params[name] as a `cls` (see :func:`build`); a missing section is one ConfigError naming it."""
+    if name not in params:
+        raise ConfigError(f"params: section '{name}' is missing")
+    return build(cls, params[name], name)
+
+
 def build(cls: type[T], mapping: Any, where: str) -> T:
     """A (frozen, possibly nested) dataclass from a params section, strictly: every field must be given (conf/
     is where defaults live; the dataclass defaults serve library users), unknown keys are refused with the

@@ -352,13 +352,10 @@ class MemoryPoolTracker:
         nodes = [GraphNode(obs, initial)] + [GraphNode(k.obs, k.pose, fixed=k.fixed) for k in memory]
         index = {k.frame: n for n, k in enumerate(memory, start=1)}
         edges: list[FeatureEdge] = []
-        tol = self.cfg.coarse.inlier_mm * 1e-3
         for owner, idx in references:
             if coarse_pose is None or owner is None or owner.frame not in index or len(idx) == 0:
                 continue
-            x_cur = se3.transform_points(se3.inverse(coarse_pose), feats.points[idx[:, 0]])
-            x_ref, _ = owner.features.in_object_frame(owner.pose)
-            ok = np.linalg.norm(x_cur - x_ref[idx[:, 1]], axis=1) < tol
+            ok = self._agreeing(feats, coarse_pose, owner, idx)
             if ok.any():
                 edges.append(FeatureEdge(0, index[owner.frame], feats.points[idx[ok, 0]],
                                          owner.features.points[idx[ok, 1]]))
@@ -376,21 +373,24 @@ class MemoryPoolTracker:
             geo_pairs += [(a, b) for a, b in sorted(links)] + [(b, a) for a, b in sorted(links)]
         return self.graph.optimize(nodes, edges, geo_pairs, self.field, self.model_points)
 
+    def _agreeing(self, feats: FrameFeatures, pose: np.ndarray, owner: Keyframe, idx: np.ndarray) -> np.ndarray:
+        """(P,) bool: which matches `idx` (current, keyframe) map, at the current frame's (4,4) object-to-camera
+        `pose`, to within the RANSAC inlier distance of the keyframe's canonical point."""
+        x_cur = se3.transform_points(se3.inverse(pose), feats.points[idx[:, 0]])
+        x_ref, _ = owner.features.in_object_frame(owner.pose)
+        return np.linalg.norm(x_cur - x_ref[idx[:, 1]], axis=1) < self.cfg.coarse.inlier_mm * 1e-3
+
     def _memory_agrees(self, feats: FrameFeatures, pose: np.ndarray,
                        references: list[tuple[Keyframe | None, np.ndarray]]) -> bool:
         """The keyframe consistency check: do the frame's feature matches to memory keyframes (not to the previous
         frame) land, at the (4,4) object-to-camera `pose`, within the RANSAC inlier distance of the keyframes'
         canonical points? Needed: insert_min_feature_inliers of them, or half of them when there are fewer (a
         textureless object has no features to agree or disagree)."""
-        tol = self.cfg.coarse.inlier_mm * 1e-3
-        inv = se3.inverse(pose)
         agree = total = 0
         for owner, idx in references:
             if owner is None or len(idx) == 0:
                 continue
-            x_cur = se3.transform_points(inv, feats.points[idx[:, 0]])
-            x_ref, _ = owner.features.in_object_frame(owner.pose)
-            agree += int((np.linalg.norm(x_cur - x_ref[idx[:, 1]], axis=1) < tol).sum())
+            agree += int(self._agreeing(feats, pose, owner, idx).sum())
             total += len(idx)
         return agree >= min(self.cfg.gates.insert_min_feature_inliers, int(np.ceil(0.5 * total)))
 

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from egoaero.config import ConfigError, build
+from egoaero.config import build_section
 from egoaero.io import Sequence, SequenceError, atomic_write_json
 from egoaero.object.observation import ObservationConfig, observe
 from egoaero.object.result import TrackStatus
@@ -27,12 +27,8 @@ from egoaero.recon.reconstruct import ReconConfig, coarse_mesh, decompose, mesh_
 
 
 def recon_config(params: dict[str, Any]) -> ReconConfig:
-    if "recon" not in params:
-        raise ConfigError("params: section 'recon' is missing")
-    try:
-        return build(ReconConfig, params["recon"], "recon")
-    except ValueError as err:
-        raise ConfigError(f"params: {err}") from None
+    """The `recon` section of params as a ReconConfig (every key required, types checked)."""
+    return build_section(ReconConfig, params, "recon")
 
 
 def keyframe_views(seq: Sequence, frames: np.ndarray, poses: np.ndarray, cfg: ObservationConfig) -> list[View]:
@@ -57,7 +53,8 @@ def _with_tracked_frames(ctx: StageContext, frames: np.ndarray, poses: np.ndarra
     status = np.load(ctx.run.root / outputs.OBJECT_STATUS)
     tracked = np.load(ctx.run.root / outputs.OBJECT_POSES)
     observed = np.isin(status, [s.value for s in TrackStatus if s.observed])
-    extra = [t for t in np.flatnonzero(observed)[::stride] if t not in set(frames.tolist())]
+    known = set(frames.tolist())
+    extra = [t for t in np.flatnonzero(observed)[::stride] if t not in known]
     order = np.argsort(np.concatenate([frames, extra]), kind="stable")
     return (np.concatenate([frames, extra]).astype(np.int64)[order],
             np.concatenate([poses, tracked[extra].reshape(-1, 4, 4)])[order])

@@ -14,7 +14,7 @@ from typing import Any, Callable
 import numpy as np
 
 from egoaero.cli_support import progress_printer
-from egoaero.config import ConfigError, build
+from egoaero.config import build_section
 from egoaero.io import Sequence, SequenceError, atomic_save_npy, atomic_save_npz, iter_frames
 from egoaero.object.hand_prior import HandMotionPrior
 from egoaero.object.observation import observe
@@ -26,9 +26,7 @@ from egoaero.pipeline.stage import Stage, StageContext
 
 def tracker_config(params: dict[str, Any]) -> TrackerConfig:
     """The `tracker` section of params as a TrackerConfig (every key required, types checked)."""
-    if "tracker" not in params:
-        raise ConfigError("params: section 'tracker' is missing")
-    return build(TrackerConfig, params["tracker"], "tracker")
+    return build_section(TrackerConfig, params, "tracker")
 
 
 @dataclass

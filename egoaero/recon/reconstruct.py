@@ -12,6 +12,8 @@ import coacd
 import numpy as np
 import trimesh
 
+from egoaero.geometry import se3
+from egoaero.geometry.camera import backproject
 from egoaero.object.tsdf import TSDFVolume
 from egoaero.recon.align import AlignConfig, AlignResult, align_similarity
 from egoaero.recon.neural_field import NeuralFieldConfig, NeuralObjectField, View, extract_mesh
@@ -94,14 +96,8 @@ def coarse_mesh(views: list[View], cfg: ReconConfig) -> tuple[trimesh.Trimesh, d
 def _tsdf_mesh(views: list[View], cfg: TsdfBaselineConfig) -> trimesh.Trimesh | None:
     """The baseline: the keyframes fused into a TSDF volume (egoaero.object.tsdf), marching cubes of what was
     observed (it cannot fill what no view saw)."""
-    pts = []
-    for v in views:
-        rows, cols = np.nonzero(v.object_mask & (v.depth > 0))
-        z = v.depth[rows, cols].astype(float)
-        cam = np.stack([(cols - v.K[0, 2]) / v.K[0, 0] * z, (rows - v.K[1, 2]) / v.K[1, 1] * z, z], axis=1)
-        inv = np.linalg.inv(v.pose)
-        pts.append(cam @ inv[:3, :3].T + inv[:3, 3])
-    cloud = np.concatenate(pts)
+    cloud = np.concatenate([se3.transform_points(se3.inverse(v.pose), backproject(v.depth, v.K, v.object_mask)[0])
+                            for v in views])
     lo, hi = np.percentile(cloud, 1, axis=0), np.percentile(cloud, 99, axis=0)
     extent = cfg.extent_factor * float((hi - lo).max())
     volume = TSDFVolume.around(0.5 * (lo + hi), extent, cfg.voxel_size, cfg.truncation, max_dims=256)
