@@ -192,6 +192,7 @@ recon:
   refine_mesh: ''
   mesh_resolution: 96
   frame_stride: 0
+  view_margin_px: 160
   neural:
     frequencies: 6
     hidden: 64
@@ -199,12 +200,14 @@ recon:
     truncation: 0.01
     pixel_stride: 2
     rays_per_step: 1024
+    object_ray_share: 0.5
     surface_samples: 4
     free_samples: 4
     eikonal_points: 1024
     iterations: 1500
     learning_rate: 0.005
     margin: 0.2
+    hull_band_px: 2
     weights:
       surf: 10.0
       free: 1.0
@@ -212,7 +215,19 @@ recon:
       rgb: 0.1
       eik: 0.1
       support: 1.0
+    refine_poses: true
+    pose_learning_rate: 0.001
+    pose_warmup: 0.2
     device: cpu
+    seed: 0
+  support:
+    enabled: true
+    inlier_mm: 3.0
+    min_points: 300
+    min_inlier_share: 0.6
+    contact_mm: 10.0
+    max_points: 5000
+    trials: 200
     seed: 0
   tsdf:
     voxel_size: 0.002

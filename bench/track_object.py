@@ -17,40 +17,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 
-BIN = Path(sys.executable).parent
-# Objects x motions: every built-in object family, the low-texture ball included, all three motions.
-DEFAULT_SET = ("mug:pick_place", "bottle:pour", "box:push", "ball:pick_place", "can:pour", "banana:pick_place",
-               "tool_handle:push", "jar:pour")
+from common import BIN, DEFAULT_SET, mean, run_child, sequence
+
 METHODS = ("memory_pool", "icp", "frame_to_frame")
-
-
-def _run(cmd: list[str]) -> tuple[int, float, float]:
-    """Run a command; return (exit code, wall seconds, the child's peak RSS in MB)."""
-    t0 = time.perf_counter()
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    _, status, usage = os.wait4(proc.pid, 0)
-    proc.returncode = os.waitstatus_to_exitcode(status)
-    err = proc.stderr.read().decode() if proc.stderr else ""
-    if proc.returncode != 0:
-        raise RuntimeError(f"{' '.join(cmd)} failed ({proc.returncode}): {err.strip().splitlines()[-1:]}")
-    return proc.returncode, time.perf_counter() - t0, usage.ru_maxrss / 1024
-
-
-def _sequence(data: Path, name: str, motion: str, hard: bool, seed: int, frames: int) -> Path:
-    path = data / f"{name}_{motion}{'_hard' if hard else ''}_s{seed}_f{frames}"
-    if not (path / "meta.yaml").is_file():
-        cmd = [str(BIN / "egoaero"), "synth", str(path), "--seed", str(seed), "--frames", str(frames),
-               "--object", name, "--motion", motion, "--overwrite"] + (["--hard"] if hard else [])
-        _run(cmd)
-    return path
 
 
 def _errors(seq: Path, run: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -91,11 +65,6 @@ def _recovery(ok: np.ndarray, visibility: np.ndarray, settle: int) -> int | None
     return len(ok) - back
 
 
-def _mean(rows: list[dict], key: str) -> float | None:
-    values = [r[key] for r in rows if r.get(key) is not None]
-    return round(float(np.mean(values)), 3) if values else None
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--data", type=Path, default=Path("/tmp/egoaero_bench_track"))
@@ -115,12 +84,12 @@ def main() -> None:
             rows = []
             for i, spec in enumerate(args.sequences):
                 name, motion = spec.split(":")
-                seq = _sequence(args.data, name, motion, mode == "hard", args.seed + i, args.frames)
+                seq = sequence(args.data, name, motion, mode == "hard", args.seed + i, args.frames)
                 run = args.data / "runs" / method / seq.name
                 overrides = sum((["-o", o] for o in [f"tracker.method={method}", *args.override]), [])
-                _, wall, rss = _run([str(BIN / "egoaero"), "run", str(seq), "--out", str(run), "--until",
+                wall, rss = run_child([str(BIN / "egoaero"), "run", str(seq), "--out", str(run), "--until",
                                      "track_object", *overrides])
-                _run([str(BIN / "egoaero"), "eval", str(seq), str(run), "--json", str(run / "metrics.json"),
+                run_child([str(BIN / "egoaero"), "eval", str(seq), str(run), "--json", str(run / "metrics.json"),
                       *overrides])
                 metrics = json.loads((run / "metrics.json").read_text())
                 record = json.loads((run / "track_object" / "stage.json").read_text())
@@ -134,7 +103,7 @@ def main() -> None:
                     row["recovery_frames_adds5mm"] = _recovery(adds <= 5.0, vis, args.settle)
                 rows.append(row)
                 print(json.dumps({"method": method, **row}), file=sys.stderr, flush=True)
-            summary = {k: _mean(rows, k) for k in ("rot_err_deg_mean", "trans_err_mm_mean", "add_auc", "adds_auc",
+            summary = {k: mean(rows, k) for k in ("rot_err_deg_mean", "trans_err_mm_mean", "add_auc", "adds_auc",
                                                    "add_mean_mm", "adds_mean_mm", "fps")}
             summary["peak_rss_mb"] = max(r["peak_rss_mb"] for r in rows)
             parts: dict[str, float] = {}

@@ -6,6 +6,7 @@ refine_mesh: ""            # recon.refine=mesh_file: path of that mesh
 mesh_resolution: 96        # marching-cubes grid per axis over the field's cube
 frame_stride: 0            # views: the keyframes only; N > 0 adds every Nth tracked frame (measured worse on the
                            # demos: 4.2 -> 9.4 mm Chamfer on the mug, small pose errors thicken the surface)
+view_margin_px: 160        # each view's crop around the object: what a view can show empty (carving) ends there
 neural:                    # Omega_theta: positional encoding + MLP (SDF residual on a sphere prior, grey value)
   frequencies: 6
   hidden: 64
@@ -13,14 +14,28 @@ neural:                    # Omega_theta: positional encoding + MLP (SDF residua
   truncation: 0.01         # half-width of the surface band
   pixel_stride: 2          # keyframe pixels used (every 2nd row and column)
   rays_per_step: 1024
+  object_ray_share: 0.5    # of each step's rays, from object pixels (the rest: background and hand)
   surface_samples: 4
   free_samples: 4
   eikonal_points: 1024
   iterations: 1500
   learning_rate: 0.005
   margin: 0.2              # the field's cube: the observed extent grown by 20%
+  hull_band_px: 2          # background pixels this close to the silhouette carve nothing (pose error)
   weights: {surf: 10.0, free: 1.0, occ: 1.0, rgb: 0.1, eik: 0.1, support: 1.0}
+  refine_poses: true       # refine the keyframe poses jointly with the field (the first keyframe anchors)
+  pose_learning_rate: 0.001
+  pose_warmup: 0.2         # share of the iterations before the poses move
   device: cpu              # torch device (cuda when there is one)
+  seed: 0
+support:                   # the table the object stood on: beyond it is outside (egoaero.recon.support)
+  enabled: true
+  inlier_mm: 3.0           # RANSAC on each keyframe crop's background pixels
+  min_points: 300
+  min_inlier_share: 0.6    # of the background: the crop's background is that plane
+  contact_mm: 10.0         # the object's lowest observed points touch it (after its table pixels are removed)
+  max_points: 5000
+  trials: 200
   seed: 0
 tsdf:                      # the baseline (recon.method=tsdf)
   voxel_size: 0.002

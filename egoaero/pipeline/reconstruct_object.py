@@ -31,15 +31,19 @@ def recon_config(params: dict[str, Any]) -> ReconConfig:
     return build_section(ReconConfig, params, "recon")
 
 
-def keyframe_views(seq: Sequence, frames: np.ndarray, poses: np.ndarray, cfg: ObservationConfig) -> list[View]:
-    """The keyframes' object crops (as the tracker saw them) with their optimized object-to-camera poses."""
+def keyframe_views(seq: Sequence, frames: np.ndarray, poses: np.ndarray, cfg: ObservationConfig,
+                   margin_px: int) -> list[View]:
+    """The keyframes' object regions, cut as the tracker cuts them but with `margin_px` around the object (the
+    space a view can show empty ends at its crop), with their optimized object-to-camera poses."""
+    cfg = dataclasses.replace(cfg, margin_px=margin_px)
     views = []
     for i, pose in zip(frames, poses):
         obs = observe(int(i), seq.rgb(int(i)), seq.depth(int(i)), seq.K, seq.object_mask(int(i)),
                       seq.hand_mask(int(i)), cfg)
         if obs.empty:
             continue
-        views.append(View(obs.depth, obs.K, np.asarray(pose, float), obs.object_mask, obs.hand_mask, obs.gray))
+        views.append(View(obs.depth, obs.K, np.asarray(pose, float), obs.object_mask, obs.hand_mask, obs.gray,
+))
     return views
 
 
@@ -79,7 +83,7 @@ def _reconstruct_object(ctx: StageContext) -> dict[str, Any]:
     frames, poses = _with_tracked_frames(ctx, frames, poses, cfg.frame_stride)
     seq = Sequence.open(ctx.sequence)
     t0 = time.perf_counter()
-    views = keyframe_views(seq, frames, poses, observation)
+    views = keyframe_views(seq, frames, poses, observation, cfg.view_margin_px)
     t1 = time.perf_counter()
     coarse, info = coarse_mesh(views, cfg)
     t2 = time.perf_counter()

@@ -13,12 +13,13 @@ Rays come from the keyframes' pixels, each of one kind:
   supervised (L_occ, a hinge at 0). Pixels without depth supervise nothing.
 
 Rays sample space sparsely; L_free also holds at random points of the field's cube that some keyframe sees past
-(a background pixel behind them, or outside the crop that holds the whole visible object): the visual hull.
+(a background pixel behind them, or an object pixel whose surface lies behind them): space carving.
 
 L_eik keeps |∇Ω| = 1 at random points in the volume, and the faces of the field's cube read outside (so the
 level set closes inside it). The network is a residual on a sphere's SDF around the
-observed points (geometric initialisation), so unobserved space is closed smoothly instead of left open; an
-optional support plane (the table the object stood on) adds "below the plane is outside" samples.
+observed points (geometric initialisation), so unobserved space is closed smoothly instead of left open; the
+support planes (the table the object stood on, egoaero.recon.support) say the space beyond them is outside, by
+at least the distance to them.
 
 Implements :class:`egoaero.object.field.ObjectField`, so tracking's E_sdf can use it.
 Written by hand: no maintained library trains an SDF from posed, masked RGB-D with these losses on CPU.
@@ -26,14 +27,17 @@ Written by hand: no maintained library trains an SDF from posed, masked RGB-D wi
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
+import cv2
 import numpy as np
 import torch
 import trimesh
 from skimage.measure import marching_cubes
 
 from egoaero.geometry import se3
+from egoaero.geometry.plane import Plane
 from egoaero.object.field import FieldSample
 
 
@@ -57,13 +61,18 @@ class NeuralFieldConfig:
     truncation: float = 0.01      # metres: half-width of the surface band
     pixel_stride: int = 2         # keyframe pixels used: every stride-th row and column
     rays_per_step: int = 1024
+    object_ray_share: float = 0.5  # of each step's rays, drawn from the object's pixels
     surface_samples: int = 4      # per object ray, in the band
     free_samples: int = 4         # per ray, in front of the band / the occluder
     eikonal_points: int = 1024
     iterations: int = 1500
     learning_rate: float = 5e-3
     margin: float = 0.2           # bounding box grown by this share of its size
+    hull_band_px: int = 2         # background pixels this close to the silhouette carve nothing
     weights: LossWeights = field(default_factory=LossWeights)
+    refine_poses: bool = True     # jointly refine the keyframe poses (all but the first, which anchors the frame)
+    pose_learning_rate: float = 1e-3
+    pose_warmup: float = 0.2      # share of the iterations the field trains alone before the poses move
     device: str = "cpu"
     seed: int = 0
 
@@ -89,24 +98,25 @@ class View:
     gray: np.ndarray | None = None
 
 
-_OBJECT, _BACKGROUND, _OCCLUDER = 0, 1, 2
+_OBJECT, _BACKGROUND, _OCCLUDER, _UNKNOWN = 0, 1, 2, 3
 
 
 @dataclass
 class _Rays:
     """All supervision rays in the canonical frame: origins (R,3), unit directions (R,3), range along the ray to
-    the measured surface (R,) metres, kind (R,) and grey value (R,) in [0,1] (NaN: none)."""
+    the measured surface (R,) metres, kind (R,), grey value (R,) in [0,1] (NaN: none) and the view (R,) index."""
 
     origin: np.ndarray
     direction: np.ndarray
     distance: np.ndarray
     kind: np.ndarray
     gray: np.ndarray
+    view: np.ndarray
 
 
 def _rays(views: list[View], stride: int) -> _Rays:
-    out: dict[str, list[np.ndarray]] = {k: [] for k in ("o", "d", "r", "k", "g")}
-    for v in views:
+    out: dict[str, list[np.ndarray]] = {k: [] for k in ("o", "d", "r", "k", "g", "v")}
+    for index, v in enumerate(views):
         h, w = v.depth.shape
         rows, cols = np.mgrid[0:h:stride, 0:w:stride]
         rows, cols = rows.ravel(), cols.ravel()
@@ -125,8 +135,20 @@ def _rays(views: list[View], stride: int) -> _Rays:
         out["k"].append(kind)
         gray = np.full(len(z), np.nan) if v.gray is None else v.gray[rows, cols].astype(float) / 255.0
         out["g"].append(np.where(kind == _OBJECT, gray, np.nan))
+        out["v"].append(np.full(len(z), index))
     cat = {k: np.concatenate(x) if x else np.zeros((0, 3) if k in "od" else 0) for k, x in out.items()}
-    return _Rays(cat["o"], cat["d"], cat["r"], cat["k"].astype(np.int64), cat["g"])
+    return _Rays(cat["o"], cat["d"], cat["r"], cat["k"].astype(np.int64), cat["g"], cat["v"].astype(np.int64))
+
+
+def _so3_exp(omega: torch.Tensor) -> torch.Tensor:
+    """(V,3) rotation vectors -> (V,3,3) rotations (Rodrigues; finite gradients at zero)."""
+    theta2 = (omega**2).sum(1, keepdim=True)[..., None] + 1e-12
+    theta = torch.sqrt(theta2)
+    zero = torch.zeros_like(omega[:, 0])
+    wx, wy, wz = omega.unbind(1)
+    hat = torch.stack([zero, -wz, wy, wz, zero, -wx, -wy, wx, zero], 1).reshape(-1, 3, 3)
+    eye = torch.eye(3, dtype=omega.dtype, device=omega.device).expand_as(hat)
+    return eye + torch.sin(theta) / theta * hat + (1 - torch.cos(theta)) / theta2 * hat @ hat
 
 
 class _Network(torch.nn.Module):
@@ -165,6 +187,8 @@ class NeuralObjectField:
         self.device = torch.device(cfg.device)
         self.net = _Network(cfg).to(self.device)
         self.losses: dict[str, float] = {}
+        # (V,4,4) object-to-camera poses of the views after the joint refinement (the input poses without it).
+        self.view_poses = np.zeros((0, 4, 4))
         self._trained = False
 
     # -- the SDF -------------------------------------------------------------------------------------------------
@@ -205,13 +229,13 @@ class NeuralObjectField:
     # -- training ------------------------------------------------------------------------------------------------
 
     @classmethod
-    def fit(cls, views: list[View], cfg: NeuralFieldConfig,
-            support_plane: tuple[np.ndarray, float] | None = None) -> NeuralObjectField:
+    def fit(cls, views: list[View], cfg: NeuralFieldConfig, support: Sequence[Plane] = ()) -> NeuralObjectField:
         """Train the field on the views' rays.
 
         Args:
-            support_plane: (n (3,), d) in the canonical frame, n^T x + d = 0, n pointing away from the object:
-                points with n^T x + d > 0 (beyond the table) are outside the object. None: no support prior.
+            support: planes in the canonical frame, normals pointing away from the object (egoaero.recon.support):
+                a point at signed distance s > 0 beyond any of them is at least s outside the object (the object
+                lies wholly on the other side). Empty: no support prior.
         """
         if not views:
             raise ValueError("the neural object field needs at least one keyframe view")
@@ -225,59 +249,106 @@ class NeuralObjectField:
         half = 0.5 * float((hi - lo).max()) * (1.0 + cfg.margin) + cfg.truncation
         radius = 0.5 * float(np.median(np.linalg.norm(surface - center, axis=1)))
         field_ = cls(cfg, center, half, radius)
-        field_._train(rays, support_plane, field_._hull(views))
+        field_._train(rays, support, field_._hull(views), np.stack([v.pose for v in views]))
         return field_
 
     def _hull(self, views: list[View]) -> list[tuple[torch.Tensor, ...]]:
-        """Per view, what the space-carving test needs: K (3,3), R (3,3), t (3,), and the (h,w) depth of
-        background pixels (0 elsewhere: object, hand, no depth)."""
+        """Per view, what the space tests need: K (3,3), R (3,3), t (3,), depth (h,w) and label (h,w): object
+        silhouette, background with depth, or unknown (hand, no depth, and a band of `hull_band_px` around the
+        silhouette, so that a pose error of a pixel or two carves no true surface)."""
         out = []
         for v in views:
             hand = np.zeros_like(v.object_mask) if v.hand_mask is None else v.hand_mask
-            bg = np.where(~v.object_mask & ~hand & np.isfinite(v.depth) & (v.depth > 0), v.depth, 0.0)
+            band = cv2.dilate(v.object_mask.astype(np.uint8), np.ones((2 * self.cfg.hull_band_px + 1,) * 2,
+                                                                          np.uint8)).astype(bool)
+            has_depth = np.isfinite(v.depth) & (v.depth > 0)
+            label = np.full(v.depth.shape, _UNKNOWN, np.int64)
+            label[~band & ~hand & has_depth] = _BACKGROUND
+            label[v.object_mask] = _OBJECT
+            depth = np.where(has_depth, v.depth, 0.0)
             out.append(tuple(torch.as_tensor(a, dtype=torch.float32, device=self.device)
-                             for a in (v.K, v.pose[:3, :3], v.pose[:3, 3], bg)))
+                             for a in (v.K, v.pose[:3, :3], v.pose[:3, 3], depth))
+                       + (torch.as_tensor(label, device=self.device),))
         return out
 
-    @staticmethod
-    def _carved(x: torch.Tensor, hull: list[tuple[torch.Tensor, ...]]) -> torch.Tensor:
-        """(N,) bool: points some view shows to be outside the object — in front of the camera and projecting
-        outside that view's crop (which holds the whole visible object mask) or onto a background pixel whose
-        depth lies behind them (the silhouette's visual hull, from every keyframe at once)."""
-        free = torch.zeros(len(x), dtype=torch.bool, device=x.device)
-        for K, R, t, bg in hull:
-            q = x @ R.T + t
+    def _carved(self, x: torch.Tensor, hull: list[tuple[torch.Tensor, ...]],
+                correction: tuple[torch.Tensor, torch.Tensor] | None = None) -> torch.Tensor:
+        """(N,) bool: points x (N,3) some view sees past — they project onto background whose depth lies behind
+        them, or onto the object in front of its surface by more than the truncation (space carving by the depth
+        silhouettes; a point out of a view's crop, behind a hand or without depth is unknown to that view).
+
+        Nothing here says a point is inside: views from nearly one direction (the usual egocentric case) leave
+        the visual hull unbounded behind the object, and filling it was measured to bloat the mesh."""
+        empty = torch.zeros(len(x), dtype=torch.bool, device=x.device)
+        tr = self.cfg.truncation
+        c = torch.as_tensor(self.center, dtype=torch.float32, device=x.device)
+        for k, (K, R, t, depth, label) in enumerate(hull):
+            # The refined pose is T_k E_k^-1, E_k = the view's correction about the centre (see _train).
+            xk = x if correction is None else (x - c - correction[1][k]) @ correction[0][k] + c
+            q = xk @ R.T + t
             z = q[:, 2]
             front = z > 1e-3
             zs = torch.where(front, z, torch.ones_like(z))
             u = torch.round(K[0, 0] * q[:, 0] / zs + K[0, 2]).long()
             v = torch.round(K[1, 1] * q[:, 1] / zs + K[1, 2]).long()
-            h, w = bg.shape
-            inside = (u >= 0) & (v >= 0) & (u < w) & (v < h)
-            d = bg[v.clamp(0, h - 1), u.clamp(0, w - 1)]
-            free |= front & (~inside | ((d > 0) & (z < d)))
-        return free
+            h, w = depth.shape
+            seen = front & (u >= 0) & (v >= 0) & (u < w) & (v < h)
+            uc, vc = u.clamp(0, w - 1), v.clamp(0, h - 1)
+            d, lab = depth[vc, uc], label[vc, uc]
+            past = seen & (((lab == _BACKGROUND) & (z < d)) | ((lab == _OBJECT) & (d > 0) & (z < d - tr)))
+            empty |= past
+        return empty
 
-    def _train(self, rays: _Rays, support_plane: tuple[np.ndarray, float] | None,
-               hull: list[tuple[torch.Tensor, ...]]) -> None:
+    def _train(self, rays: _Rays, support: Sequence[Plane], hull: list[tuple[torch.Tensor, ...]],
+               poses: np.ndarray) -> None:
         cfg, dev = self.cfg, self.device
         gen = torch.Generator().manual_seed(cfg.seed)
         T = lambda a: torch.as_tensor(a, dtype=torch.float32, device=dev)  # noqa: E731
-        o, d, r, kind, gray = T(rays.origin), T(rays.direction), T(rays.distance), \
+        o_all, d_all, r, kind, gray = T(rays.origin), T(rays.direction), T(rays.distance), \
             torch.as_tensor(rays.kind, device=dev), T(rays.gray)
+        view = torch.as_tensor(rays.view, device=dev)
         # Only rays that reach the field's cube can say anything about it.
         c = T(self.center)
-        mid = o + d * ((c - o) * d).sum(1, keepdim=True)
+        mid = o_all + d_all * ((c - o_all) * d_all).sum(1, keepdim=True)
         near = torch.linalg.norm(mid - c, dim=1) < self.half_extent * np.sqrt(3)
-        idx_all = torch.nonzero(near).flatten()
-        opt = torch.optim.Adam(self.net.parameters(), lr=cfg.learning_rate)
-        sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, cfg.iterations, eta_min=cfg.learning_rate * 0.05)
+        # Object rays and the rest (background, occluders) are drawn in fixed shares: a crop wide enough to
+        # carve around the object holds tens of background rays per object ray.
+        idx_obj = torch.nonzero(near & (kind == _OBJECT)).flatten()
+        idx_rest = torch.nonzero(near & (kind != _OBJECT)).flatten()
+        n_obj = int(round(cfg.object_ray_share * cfg.rays_per_step)) if len(idx_rest) else cfg.rays_per_step
+        # Joint pose refinement: each view's camera-to-object transform is left-multiplied by a correction
+        # E_k = (exp(omega_k) about the centre, t_k), E_k(x) = R_k (x - c) + c + t_k; the first view stays fixed
+        # (it anchors the canonical frame, as the tracker's first keyframe did).
+        refine = cfg.refine_poses and len(poses) > 1
+        omega = torch.zeros((len(poses), 3), device=dev, requires_grad=refine)
+        shift = torch.zeros((len(poses), 3), device=dev, requires_grad=refine)
+        free = torch.ones((len(poses), 1), device=dev)
+        free[0] = 0.0
+        groups = [{"params": self.net.parameters(), "lr": cfg.learning_rate}]
+        if refine:
+            groups.append({"params": [omega, shift], "lr": cfg.pose_learning_rate})
+        opt = torch.optim.Adam(groups)
+        sched = torch.optim.lr_scheduler.LambdaLR(
+            opt, lambda i: 0.05 + 0.95 * 0.5 * (1 + np.cos(np.pi * min(i / max(cfg.iterations, 1), 1.0))))
+        warmup = int(cfg.pose_warmup * cfg.iterations)
+
+        def correction() -> tuple[torch.Tensor, torch.Tensor]:
+            return _so3_exp(omega * free), shift * free
         w, tr = cfg.weights, cfg.truncation
         box_lo = T(self.center - self.half_extent)
+        planes_n = T(np.array([p.normal for p in support]).reshape(-1, 3))
+        planes_d = T(np.array([p.offset for p in support], float))
         sums: dict[str, float] = {}
-        for _ in range(cfg.iterations):
-            pick = idx_all[torch.randint(len(idx_all), (cfg.rays_per_step,), generator=gen)]
-            ob, db, rb, kb, gb = o[pick], d[pick], r[pick], kind[pick], gray[pick]
+        for step in range(cfg.iterations):
+            pick = idx_obj[torch.randint(len(idx_obj), (n_obj,), generator=gen)]
+            if n_obj < cfg.rays_per_step:
+                pick = torch.cat([pick, idx_rest[torch.randint(len(idx_rest), (cfg.rays_per_step - n_obj,),
+                                                               generator=gen)]])
+            rot, tra = correction()
+            vb = view[pick]
+            ob = torch.einsum("nij,nj->ni", rot[vb], o_all[pick] - c) + c + tra[vb]
+            db = torch.einsum("nij,nj->ni", rot[vb], d_all[pick])
+            rb, kb, gb = r[pick], kind[pick], gray[pick]
             is_obj = kb == _OBJECT
             terms: dict[str, torch.Tensor] = {}
             # L_surf: the measured surface point reads 0; samples in the band around it have the sign of their
@@ -293,6 +364,11 @@ class NeuralObjectField:
                 s = s.reshape(-1, n_s)
                 side = -torch.sign(off[:, 1:])  # + in front of the surface (outside), - behind it
                 band = torch.relu(-s[:, 1:] * side) ** 2 + torch.relu(s[:, 1:].abs() - off[:, 1:].abs()) ** 2
+                if support:
+                    # "Behind the surface is inside" fails where a ray grazing the object's lower edge passes
+                    # through the table: there the support, not the band, decides.
+                    beyond = (x[:, 1:] @ planes_n.T + planes_d).amax(dim=2) > 0
+                    band = torch.where(beyond & (side < 0), torch.zeros_like(band), band)
                 terms["surf"] = ((s[:, 0] ** 2).mean() + band.mean()) / tr**2
                 # L_rgb: the grey value at the surface sample nearest the measurement.
                 has = torch.isfinite(gb[is_obj])
@@ -323,9 +399,10 @@ class NeuralObjectField:
             se, _ = self._sdf_torch(xe)
             (ge,) = torch.autograd.grad(se.sum(), xe, create_graph=True)
             terms["eik"] = ((torch.linalg.norm(ge, dim=1) - 1.0) ** 2).mean()
-            # Space carving: cube points some keyframe sees past (background behind them, or outside its crop).
+            # Space carving at random cube points: what some keyframe sees past is outside.
             xh = box_lo + torch.rand((cfg.eikonal_points, 3), generator=gen) * (2 * self.half_extent)
-            carved = self._carved(xh, hull)
+            with torch.no_grad():
+                carved = self._carved(xh, hull, (rot.detach(), tra.detach()))
             if carved.any():
                 sh, _ = self._sdf_torch(xh[carved])
                 terms["hull"] = (torch.relu(-sh) / tr).pow(2).mean()
@@ -337,24 +414,37 @@ class NeuralObjectField:
             xb[torch.arange(len(xb)), face] = box_lo[face] + side * 2 * self.half_extent
             sb, _ = self._sdf_torch(xb)
             terms["bound"] = (torch.relu(tr - sb) / tr).pow(2).mean()
-            if support_plane is not None:
-                n_p, d_p = T(support_plane[0]), float(support_plane[1])
-                xs = box_lo + torch.rand((cfg.eikonal_points, 3), generator=gen) * (2 * self.half_extent)
-                beyond = xs @ n_p + d_p > 0
-                if beyond.any():
-                    sp, _ = self._sdf_torch(xs[beyond])
-                    terms["support"] = (torch.relu(-sp) / tr).pow(2).mean()
+            if support:
+                # Uniform cube points, and as many moved just beyond a random support plane (up to twice the
+                # truncation): the underside the views never saw is where the constraint has to bite.
+                xs = box_lo + torch.rand((2 * cfg.eikonal_points, 3), generator=gen) * (2 * self.half_extent)
+                j = torch.randint(len(planes_d), (cfg.eikonal_points,), generator=gen)
+                under = xs[cfg.eikonal_points:]  # a view: moved in place
+                lift = torch.rand(cfg.eikonal_points, generator=gen) * 2 * tr
+                under -= ((under * planes_n[j]).sum(1) + planes_d[j] - lift)[:, None] * planes_n[j]
+                beyond = (xs @ planes_n.T + planes_d).max(dim=1).values
+                if (beyond > 0).any():
+                    sp, _ = self._sdf_torch(xs[beyond > 0])
+                    terms["support"] = (torch.relu(beyond[beyond > 0] - sp) / tr).pow(2).mean()
             weight = {"surf": w.surf, "rgb": w.rgb, "free": w.free, "free_bg": w.free, "occ": w.occ,
                       "eik": w.eik, "support": w.support, "bound": w.free, "hull": w.free}
             loss = sum(weight[k] * v for k, v in terms.items())
             opt.zero_grad()
             loss.backward()  # type: ignore[union-attr]
+            if step < warmup:  # the field first has to have a surface the poses can be aligned to
+                omega.grad, shift.grad = None, None
             opt.step()
             sched.step()
             for k, v in terms.items():
                 value = float(v.detach())
                 sums[k] = 0.9 * sums.get(k, value) + 0.1 * value
         self.losses = {k: round(v, 5) for k, v in sums.items()}
+        with torch.no_grad():
+            rot, tra = (a.cpu().numpy().astype(float) for a in correction())
+        E = np.tile(np.eye(4), (len(poses), 1, 1))
+        E[:, :3, :3] = rot
+        E[:, :3, 3] = self.center + tra - np.einsum("nij,j->ni", rot, self.center)
+        self.view_poses = np.einsum("nij,njk->nik", poses, np.linalg.inv(E))  # T_k E_k^-1
         self._trained = True
 
 

@@ -12,11 +12,12 @@ import coacd
 import numpy as np
 import trimesh
 
-from egoaero.geometry import se3
+from egoaero.geometry import se3, so3
 from egoaero.geometry.camera import backproject
 from egoaero.object.tsdf import TSDFVolume
 from egoaero.recon.align import AlignConfig, AlignResult, align_similarity
 from egoaero.recon.neural_field import NeuralFieldConfig, NeuralObjectField, View, extract_mesh
+from egoaero.recon.support import SupportConfig, table_support
 
 METHODS = ("neural", "tsdf")
 REFINERS = ("none", "mesh_file")
@@ -47,7 +48,9 @@ class ReconConfig:
     refine_mesh: str = ""          # recon.refine=mesh_file: path of the external (e.g. SAM3D) mesh
     mesh_resolution: int = 96      # marching-cubes grid of the neural field, per axis
     frame_stride: int = 0          # besides the keyframes, every Nth tracked frame (0: keyframes only)
+    view_margin_px: int = 160      # crop margin around the object in each view
     neural: NeuralFieldConfig = field(default_factory=NeuralFieldConfig)
+    support: SupportConfig = field(default_factory=SupportConfig)
     tsdf: TsdfBaselineConfig = field(default_factory=TsdfBaselineConfig)
     align: AlignConfig = field(default_factory=AlignConfig)
     coacd: DecompositionConfig = field(default_factory=DecompositionConfig)
@@ -81,16 +84,29 @@ def mesh_stats(mesh: trimesh.Trimesh) -> dict[str, Any]:
 
 
 def coarse_mesh(views: list[View], cfg: ReconConfig) -> tuple[trimesh.Trimesh, dict[str, Any]]:
-    """M_coarse from the keyframe views by the configured method, cleaned; plus what the method reports."""
+    """M_coarse from the keyframe views by the configured method, cleaned; plus what the method reports. Both
+    methods get the views without the table pixels a mask bled onto (egoaero.recon.support)."""
+    planes, views = table_support(views, cfg.support)
     if cfg.method == "neural":
-        fieldn = NeuralObjectField.fit(views, cfg.neural)
+        fieldn = NeuralObjectField.fit(views, cfg.neural, planes)
         mesh = extract_mesh(fieldn, cfg.mesh_resolution)
-        info: dict[str, Any] = {"losses": fieldn.losses}
+        info: dict[str, Any] = {"losses": fieldn.losses, "support_planes": len(planes),
+                                "pose_refinement": _corrections(views, fieldn.view_poses)}
     else:
         mesh, info = _tsdf_mesh(views, cfg.tsdf), {}
     if mesh is None or len(mesh.faces) == 0:
         raise ValueError(f"recon.method={cfg.method}: the keyframes gave no surface")
     return clean(mesh), info
+
+
+def _corrections(views: list[View], refined: np.ndarray) -> dict[str, float]:
+    """How far the joint refinement moved the keyframe poses: mean and max rotation (deg) and translation of
+    the object's origin (mm)."""
+    before = np.stack([v.pose for v in views])
+    rot = np.degrees(so3.angle(np.swapaxes(before[:, :3, :3], 1, 2) @ refined[:, :3, :3]))
+    trans = 1e3 * np.linalg.norm(refined[:, :3, 3] - before[:, :3, 3], axis=1)
+    return {"rot_deg_mean": round(float(rot.mean()), 3), "rot_deg_max": round(float(rot.max()), 3),
+            "trans_mm_mean": round(float(trans.mean()), 3), "trans_mm_max": round(float(trans.max()), 3)}
 
 
 def _tsdf_mesh(views: list[View], cfg: TsdfBaselineConfig) -> trimesh.Trimesh | None:

@@ -3,6 +3,7 @@ mesh near the truth, the ObjectField protocol, determinism, and bad input."""
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
 import sys
 from pathlib import Path
@@ -10,7 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from egoaero.geometry import se3
+from egoaero.geometry import se3, so3
+from egoaero.geometry.plane import Plane
 from egoaero.metrics.mesh import mesh_metrics
 from egoaero.object.field import ObjectField
 from egoaero.recon.neural_field import NeuralFieldConfig, NeuralObjectField, View, extract_mesh
@@ -84,3 +86,34 @@ def test_views_without_object_pixels_are_an_error(views):
         NeuralObjectField.fit([empty], FAST)
     with pytest.raises(ValueError, match="at least one"):
         NeuralObjectField.fit([], FAST)
+
+
+def _pose_error(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
+    """Rotation (deg) and translation (mm, at the object's origin) between two object-to-camera poses."""
+    e = se3.inverse(a) @ b
+    return float(np.degrees(so3.angle(e[:3, :3]))), 1e3 * float(np.linalg.norm(e[:3, 3]))
+
+
+def test_joint_refinement_pulls_perturbed_keyframe_poses_back(views):
+    rng = np.random.default_rng(3)
+    noisy = [views[0]]
+    for v in views[1:]:
+        axis = rng.normal(size=3)
+        kick = se3.make_pose(so3.exp(np.radians(2.5) * axis / np.linalg.norm(axis)), rng.normal(0, 0.002, 3))
+        noisy.append(View(v.depth, v.K, v.pose @ kick, v.object_mask))
+    cfg = NeuralFieldConfig(iterations=400, rays_per_step=512, eikonal_points=512, pixel_stride=3)
+    field = NeuralObjectField.fit(noisy, cfg)
+    before = np.array([_pose_error(v.pose, n.pose) for v, n in zip(views[1:], noisy[1:])])
+    after = np.array([_pose_error(v.pose, p) for v, p in zip(views[1:], field.view_poses[1:])])
+    np.testing.assert_array_equal(field.view_poses[0], views[0].pose)  # the first view anchors the frame
+    assert after[:, 0].mean() < 0.6 * before[:, 0].mean(), (before, after)
+    fixed = NeuralObjectField.fit(noisy, dataclasses.replace(cfg, refine_poses=False, iterations=20))
+    np.testing.assert_allclose(fixed.view_poses, np.stack([n.pose for n in noisy]), atol=1e-9)
+
+
+def test_the_support_plane_bounds_the_unseen_underside(views):
+    floor = -0.015  # the box's bottom face: no view sees it (all look from 35-45 deg above)
+    field = NeuralObjectField.fit(views, FAST, [Plane(np.array([0.0, 0.0, -1.0]), floor)])
+    mesh = clean(extract_mesh(field, resolution=64))
+    step = 2 * field.half_extent / 63
+    assert mesh.bounds[0, 2] > floor - step, (mesh.bounds, step)

@@ -1,0 +1,45 @@
+"""What the benchmarks share: child processes measured for wall time and peak RSS, the synthetic set generated
+once and reused, the score stage's canonical-to-object alignment, means that skip missing values."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+BIN = Path(sys.executable).parent
+# Objects x motions: every built-in object family, the low-texture ball included, all three motions.
+DEFAULT_SET = ("mug:pick_place", "bottle:pour", "box:push", "ball:pick_place", "can:pour", "banana:pick_place",
+               "tool_handle:push", "jar:pour")
+
+
+def run_child(cmd: list[str]) -> tuple[float, float]:
+    """Run a command to completion; return (wall seconds, the child's peak RSS in MB). Raises with the last line
+    of its stderr when it fails."""
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    err = proc.stderr.read().decode() if proc.stderr else ""
+    _, status, usage = os.wait4(proc.pid, 0)
+    code = os.waitstatus_to_exitcode(status)
+    if code != 0:
+        raise RuntimeError(f"{' '.join(cmd)} failed ({code}): {err.strip().splitlines()[-1:]}")
+    return time.perf_counter() - t0, usage.ru_maxrss / 1024
+
+
+def sequence(data: Path, name: str, motion: str, hard: bool, seed: int, frames: int) -> Path:
+    """The synthetic sequence `egoaero synth` makes for these settings, generated into `data` on first use."""
+    path = data / f"{name}_{motion}{'_hard' if hard else ''}_s{seed}_f{frames}"
+    if not (path / "meta.yaml").is_file():
+        run_child([str(BIN / "egoaero"), "synth", str(path), "--seed", str(seed), "--frames", str(frames),
+                   "--object", name, "--motion", motion, "--overwrite"] + (["--hard"] if hard else []))
+    return path
+
+
+def mean(rows: list[dict], key: str) -> float | None:
+    """The mean of rows[i][key] over the rows that have it (None when none does)."""
+    values = [r[key] for r in rows if r.get(key) is not None]
+    return round(float(np.mean(values)), 3) if values else None
