@@ -140,6 +140,20 @@ def _rays(views: list[View], stride: int) -> _Rays:
     return _Rays(cat["o"], cat["d"], cat["r"], cat["k"].astype(np.int64), cat["g"], cat["v"].astype(np.int64))
 
 
+def _natural_axes(surface: np.ndarray, support: Sequence[Plane]) -> np.ndarray:
+    """(3,3) rotation, columns the field's axes in the canonical frame: z up out of the first support plane (the
+    table, when one was seen) or along the observed surface's least principal direction, x along its largest
+    principal direction in the plane normal to z."""
+    centred = surface - surface.mean(axis=0)
+    _, _, vt = np.linalg.svd(centred, full_matrices=False)
+    z = -support[0].normal if support else vt[2]
+    flat = centred - np.outer(centred @ z, z)
+    _, _, vt = np.linalg.svd(flat, full_matrices=False)
+    x = vt[0] - (vt[0] @ z) * z
+    x /= np.linalg.norm(x)
+    return np.column_stack([x, np.cross(z, x), z])
+
+
 def _so3_exp(omega: torch.Tensor) -> torch.Tensor:
     """(V,3) rotation vectors -> (V,3,3) rotations (Rodrigues; finite gradients at zero)."""
     theta2 = (omega**2).sum(1, keepdim=True)[..., None] + 1e-12
@@ -178,10 +192,15 @@ class _Network(torch.nn.Module):
 class NeuralObjectField:
     """Ω_Θ in the canonical object frame (metres). Build with :meth:`fit`."""
 
-    def __init__(self, cfg: NeuralFieldConfig, center: np.ndarray, half_extent: float, radius: float) -> None:
+    def __init__(self, cfg: NeuralFieldConfig, center: np.ndarray, half_extent: float, radius: float,
+                 axes: np.ndarray | None = None) -> None:
         self.cfg = cfg
         self.center = np.asarray(center, float)
-        self.half_extent = float(half_extent)  # the cube [center ± half_extent] is where the field is known
+        # The field's own axes (3,3), columns in the canonical frame: the encoding is not rotation invariant, so
+        # the field works in the object's natural frame (up = the table's normal), whatever the canonical frame
+        # (the first observing camera's axes) is. The cube center ± half_extent along them is where it is known.
+        self.axes = np.eye(3) if axes is None else np.asarray(axes, float)
+        self.half_extent = float(half_extent)
         self.radius = float(radius)            # the sphere prior's radius, metres
         torch.manual_seed(cfg.seed)
         self.device = torch.device(cfg.device)
@@ -196,10 +215,20 @@ class NeuralObjectField:
     def _sdf_torch(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """x (N,3) metres -> SDF (N,) metres and grey (N,)."""
         c = torch.as_tensor(self.center, dtype=torch.float32, device=x.device)
-        u = (x - c) / self.half_extent
+        u = self._local(x - c) / self.half_extent
         residual, gray = self.net(u)
         prior = torch.linalg.norm(x - c, dim=1) - self.radius
         return prior + residual * self.half_extent, gray
+
+    def _local(self, x: torch.Tensor) -> torch.Tensor:
+        """(..., 3) canonical-frame offsets -> the same along the field's axes."""
+        return x @ torch.as_tensor(self.axes, dtype=x.dtype, device=x.device)
+
+    def _cube_points(self, unit: torch.Tensor) -> torch.Tensor:
+        """(N,3) coordinates in [0,1]^3 of the field's cube -> (N,3) canonical points, metres."""
+        A = torch.as_tensor(self.axes, dtype=unit.dtype, device=unit.device)
+        c = torch.as_tensor(self.center, dtype=unit.dtype, device=unit.device)
+        return c + ((unit * 2 - 1) * self.half_extent) @ A.T
 
     @property
     def ready(self) -> bool:
@@ -212,7 +241,7 @@ class NeuralObjectField:
 
     def sdf_and_gradient(self, points: np.ndarray, with_gradient: bool = True) -> FieldSample:
         pts = np.asarray(points, float).reshape(-1, 3)
-        known = np.all(np.abs(pts - self.center) <= self.half_extent, axis=1)
+        known = np.all(np.abs((pts - self.center) @ self.axes) <= self.half_extent, axis=1)
         sdf = np.zeros(len(pts))
         grad = np.zeros((len(pts), 3))
         if known.any():
@@ -244,11 +273,13 @@ class NeuralObjectField:
         if obj.sum() < 50:
             raise ValueError(f"the keyframes hold only {int(obj.sum())} object pixels with depth (need >= 50)")
         surface = rays.origin[obj] + rays.direction[obj] * rays.distance[obj, None]
-        lo, hi = np.percentile(surface, 1, axis=0), np.percentile(surface, 99, axis=0)
-        center = 0.5 * (lo + hi)
+        axes = _natural_axes(surface, support)
+        local = surface @ axes
+        lo, hi = np.percentile(local, 1, axis=0), np.percentile(local, 99, axis=0)
+        center = axes @ (0.5 * (lo + hi))
         half = 0.5 * float((hi - lo).max()) * (1.0 + cfg.margin) + cfg.truncation
         radius = 0.5 * float(np.median(np.linalg.norm(surface - center, axis=1)))
-        field_ = cls(cfg, center, half, radius)
+        field_ = cls(cfg, center, half, radius, axes)
         field_._train(rays, support, field_._hull(views), np.stack([v.pose for v in views]))
         return field_
 
@@ -335,7 +366,7 @@ class NeuralObjectField:
         def correction() -> tuple[torch.Tensor, torch.Tensor]:
             return _so3_exp(omega * free), shift * free
         w, tr = cfg.weights, cfg.truncation
-        box_lo = T(self.center - self.half_extent)
+        cube = lambda n: self._cube_points(torch.rand((n, 3), generator=gen))  # noqa: E731
         planes_n = T(np.array([p.normal for p in support]).reshape(-1, 3))
         planes_d = T(np.array([p.offset for p in support], float))
         sums: dict[str, float] = {}
@@ -385,7 +416,7 @@ class NeuralObjectField:
             x = ob[:, None] + db[:, None] * t[..., None]
             s, _ = self._sdf_torch(x.reshape(-1, 3))
             s = s.reshape(-1, n_f)
-            inside_box = torch.all((x - c).abs() <= self.half_extent, dim=2)
+            inside_box = torch.all(self._local(x - c).abs() <= self.half_extent, dim=2)
             hinge_obj = torch.relu(tr - s) / tr
             hinge_zero = torch.relu(-s) / tr
             for name, mask, h in (("free", is_obj[:, None] & inside_box, hinge_obj),
@@ -394,13 +425,13 @@ class NeuralObjectField:
                 if mask.any():
                     terms[name] = (h[mask] ** 2).mean()
             # L_eik at random points of the cube.
-            xe = box_lo + torch.rand((cfg.eikonal_points, 3), generator=gen) * (2 * self.half_extent)
+            xe = cube(cfg.eikonal_points)
             xe.requires_grad_(True)
             se, _ = self._sdf_torch(xe)
             (ge,) = torch.autograd.grad(se.sum(), xe, create_graph=True)
             terms["eik"] = ((torch.linalg.norm(ge, dim=1) - 1.0) ** 2).mean()
             # Space carving at random cube points: what some keyframe sees past is outside.
-            xh = box_lo + torch.rand((cfg.eikonal_points, 3), generator=gen) * (2 * self.half_extent)
+            xh = cube(cfg.eikonal_points)
             with torch.no_grad():
                 carved = self._carved(xh, hull, (rot.detach(), tra.detach()))
             if carved.any():
@@ -408,16 +439,17 @@ class NeuralObjectField:
                 terms["hull"] = (torch.relu(-sh) / tr).pow(2).mean()
             # The cube's faces are outside: the zero level set closes inside the cube (a watertight mesh) even
             # where no ray carved the space a few keyframes never saw.
-            xb = box_lo + torch.rand((cfg.eikonal_points, 3), generator=gen) * (2 * self.half_extent)
+            ub = torch.rand((cfg.eikonal_points, 3), generator=gen)
             face = torch.randint(3, (cfg.eikonal_points,), generator=gen)
             side = torch.randint(2, (cfg.eikonal_points,), generator=gen).float()
-            xb[torch.arange(len(xb)), face] = box_lo[face] + side * 2 * self.half_extent
+            ub[torch.arange(len(ub)), face] = side
+            xb = self._cube_points(ub)
             sb, _ = self._sdf_torch(xb)
             terms["bound"] = (torch.relu(tr - sb) / tr).pow(2).mean()
             if support:
                 # Uniform cube points, and as many moved just beyond a random support plane (up to twice the
                 # truncation): the underside the views never saw is where the constraint has to bite.
-                xs = box_lo + torch.rand((2 * cfg.eikonal_points, 3), generator=gen) * (2 * self.half_extent)
+                xs = cube(2 * cfg.eikonal_points)
                 j = torch.randint(len(planes_d), (cfg.eikonal_points,), generator=gen)
                 under = xs[cfg.eikonal_points:]  # a view: moved in place
                 lift = torch.rand(cfg.eikonal_points, generator=gen) * 2 * tr
@@ -452,7 +484,8 @@ def extract_mesh(field: NeuralObjectField, resolution: int = 96, chunk: int = 65
     """Marching cubes on the field's zero level set over its cube, canonical frame, metres (None when the level
     set is empty; egoaero.recon.reconstruct.clean keeps its largest part)."""
     axis = np.linspace(-field.half_extent, field.half_extent, resolution)
-    grid = np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), axis=-1).reshape(-1, 3) + field.center
+    grid = np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), axis=-1).reshape(-1, 3) @ field.axes.T \
+        + field.center
     values = np.empty(len(grid))
     with torch.no_grad():
         for s0 in range(0, len(grid), chunk):
@@ -463,4 +496,4 @@ def extract_mesh(field: NeuralObjectField, resolution: int = 96, chunk: int = 65
         return None
     step = axis[1] - axis[0]
     verts, faces, _, _ = marching_cubes(volume, level=0.0, spacing=(step, step, step))
-    return trimesh.Trimesh(verts + field.center - field.half_extent, faces, process=True)
+    return trimesh.Trimesh((verts - field.half_extent) @ field.axes.T + field.center, faces, process=True)
