@@ -38,11 +38,9 @@ def _observed_share(views: list, truth, threshold: float = 0.005) -> float:
     poses are the ground truth's."""
     from scipy.spatial import cKDTree
 
-    from egoaero.geometry import se3
-    from egoaero.geometry.camera import backproject
+    from egoaero.recon.reconstruct import observed_points
 
-    cloud = np.concatenate([se3.transform_points(se3.inverse(v.pose), backproject(v.depth, v.K, v.object_mask)[0])
-                            for v in views])
+    cloud = observed_points(views)
     samples = np.asarray(truth.sample(10000, seed=0))
     return float(np.mean(cKDTree(cloud).query(samples)[0] < threshold))
 
@@ -79,8 +77,8 @@ def worker(seq_dir: Path, run_dir: Path, method: str, poses: str, out: Path, ove
         mesh, _ = coarse_mesh(views, cfg)
         row["seconds"] = round(time.perf_counter() - t0, 2)
         if poses == "tracked":
-            status = np.load(run_dir / outputs.OBJECT_VALID)
-            mesh.apply_transform(_canonical_to_object(np.load(run_dir / outputs.OBJECT_POSES), gt, status))
+            valid = np.load(run_dir / outputs.OBJECT_VALID)
+            mesh.apply_transform(_canonical_to_object(np.load(run_dir / outputs.OBJECT_POSES), gt, valid))
         else:
             row["observed_share"] = round(_observed_share(views, truth), 3)
         row.update({k: round(v, 3) for k, v in mesh_metrics(

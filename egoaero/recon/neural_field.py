@@ -369,6 +369,10 @@ class NeuralObjectField:
         cube = lambda n: self._cube_points(torch.rand((n, 3), generator=gen))  # noqa: E731
         planes_n = T(np.array([p.normal for p in support]).reshape(-1, 3))
         planes_d = T(np.array([p.offset for p in support], float))
+
+        def beyond_support(x: torch.Tensor) -> torch.Tensor:
+            """(..., 3) points -> (...) their largest signed distance beyond a support plane (> 0: outside)."""
+            return (x @ planes_n.T + planes_d).amax(dim=-1)
         sums: dict[str, float] = {}
         for step in range(cfg.iterations):
             pick = idx_obj[torch.randint(len(idx_obj), (n_obj,), generator=gen)]
@@ -398,7 +402,7 @@ class NeuralObjectField:
                 if support:
                     # "Behind the surface is inside" fails where a ray grazing the object's lower edge passes
                     # through the table: there the support, not the band, decides.
-                    beyond = (x[:, 1:] @ planes_n.T + planes_d).amax(dim=2) > 0
+                    beyond = beyond_support(x[:, 1:]) > 0
                     band = torch.where(beyond & (side < 0), torch.zeros_like(band), band)
                 terms["surf"] = ((s[:, 0] ** 2).mean() + band.mean()) / tr**2
                 # L_rgb: the grey value at the surface sample nearest the measurement.
@@ -454,7 +458,7 @@ class NeuralObjectField:
                 under = xs[cfg.eikonal_points:]  # a view: moved in place
                 lift = torch.rand(cfg.eikonal_points, generator=gen) * 2 * tr
                 under -= ((under * planes_n[j]).sum(1) + planes_d[j] - lift)[:, None] * planes_n[j]
-                beyond = (xs @ planes_n.T + planes_d).max(dim=1).values
+                beyond = beyond_support(xs)
                 if (beyond > 0).any():
                     sp, _ = self._sdf_torch(xs[beyond > 0])
                     terms["support"] = (torch.relu(beyond[beyond > 0] - sp) / tr).pow(2).mean()

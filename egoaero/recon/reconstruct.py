@@ -109,11 +109,16 @@ def _corrections(views: list[View], refined: np.ndarray) -> dict[str, float]:
             "trans_mm_mean": round(float(trans.mean()), 3), "trans_mm_max": round(float(trans.max()), 3)}
 
 
+def observed_points(views: list[View]) -> np.ndarray:
+    """(N,3) the views' object depth pixels in the canonical object frame, metres."""
+    return np.concatenate([se3.transform_points(se3.inverse(v.pose), backproject(v.depth, v.K, v.object_mask)[0])
+                           for v in views])
+
+
 def _tsdf_mesh(views: list[View], cfg: TsdfBaselineConfig) -> trimesh.Trimesh | None:
     """The baseline: the keyframes fused into a TSDF volume (egoaero.object.tsdf), marching cubes of what was
     observed (it cannot fill what no view saw)."""
-    cloud = np.concatenate([se3.transform_points(se3.inverse(v.pose), backproject(v.depth, v.K, v.object_mask)[0])
-                            for v in views])
+    cloud = observed_points(views)
     lo, hi = np.percentile(cloud, 1, axis=0), np.percentile(cloud, 99, axis=0)
     extent = cfg.extent_factor * float((hi - lo).max())
     volume = TSDFVolume.around(0.5 * (lo + hi), extent, cfg.voxel_size, cfg.truncation, max_dims=256)
