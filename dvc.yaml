@@ -29,6 +29,37 @@ stages:
         - ingest
       outs:
         - runs/${key}/ingest
+  hand:
+    foreach: ${sequences}
+    do:
+      cmd: python stages/hand.py ${item.path} runs/${key}
+      deps:
+        - ${item.path}
+        - runs/${key}/ingest
+        - stages/hand.py
+        - egoaero/hand
+        - egoaero/geometry
+        - egoaero/pipeline/hand.py
+      params:
+        - hand
+      outs:
+        - runs/${key}/hand
+  ego_motion:
+    foreach: ${sequences}
+    do:
+      cmd: python stages/ego_motion.py ${item.path} runs/${key}
+      deps:
+        - ${item.path}
+        - runs/${key}/ingest
+        - stages/ego_motion.py
+        - egoaero/slam
+        - egoaero/geometry
+        - egoaero/object/coarse.py
+        - egoaero/pipeline/ego_motion.py
+      params:
+        - slam
+      outs:
+        - runs/${key}/ego_motion
   track_object:
     foreach: ${sequences}
     do:
@@ -60,6 +91,25 @@ stages:
         - tracker.observation
       outs:
         - runs/${key}/reconstruct_object
+  assemble:
+    foreach: ${sequences}
+    do:
+      cmd: python stages/assemble.py ${item.path} runs/${key}
+      deps:
+        - ${item.path}
+        - runs/${key}/hand
+        - runs/${key}/ego_motion
+        - runs/${key}/track_object
+        - runs/${key}/reconstruct_object
+        - stages/assemble.py
+        - egoaero/demo
+        - egoaero/slam/table.py
+        - egoaero/io/demo.py
+        - egoaero/pipeline/assemble.py
+      params:
+        - assemble
+      outs:
+        - runs/${key}/assemble
   score:
     foreach: ${sequences}
     do:
@@ -69,6 +119,9 @@ stages:
         - runs/${key}/ingest
         - runs/${key}/track_object
         - runs/${key}/reconstruct_object
+        - runs/${key}/hand
+        - runs/${key}/ego_motion
+        - runs/${key}/assemble
         - stages/score.py
         - egoaero/pipeline/score.py
         - egoaero/metrics

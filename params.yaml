@@ -77,6 +77,72 @@ synth:
     missed_mask_frames: 3
 ingest:
   check_frames: true
+hand:
+  provider: given
+  hawor_file: hand/hawor.npz
+  mano_model_path: ''
+  flat_hand_mean: true
+  device: cpu
+  max_gap: 8
+  fit:
+    iterations: 30
+    articulation_prior: 0.02
+  depth_correction:
+    enabled: true
+    window_px: 2
+    facing_cos: 0.2
+    front_tolerance: 0.006
+    zbuffer_px: 2
+    occlusion_margin: 0.015
+    gate: 0.08
+    kernel: cauchy
+    kernel_scale: 0.004
+    inlier_threshold: 0.01
+    min_inliers: 40
+    iterations: 4
+    smoothing:
+      window: 5
+      outlier: 0.01
+slam:
+  method: visual_kiss
+  scene:
+    min_range: 0.3
+    max_range: 4.0
+    stride: 4
+    mask_dilate_px: 9
+    min_points: 500
+  gate:
+    max_step_m: 0.03
+    max_step_deg: 5.0
+  kiss:
+    voxel_size: 0.02
+    max_points_per_voxel: 20
+    initial_threshold: 0.05
+    min_motion_th: 0.002
+    max_iterations: 100
+    convergence: 0.0001
+  visual:
+    features: orb
+    max_features: 1500
+    sift_contrast: 0.01
+    ratio: 0.8
+    ransac_iterations: 500
+    inlier_mm: 10.0
+    normal_deg: 45.0
+    min_inliers: 15
+    min_inlier_fraction: 0.15
+    keyframe_inliers: 40
+    keyframe_min_inliers: 25
+    relocalize_frames: 10
+    bridge_icp_frames: 15
+    normal_step_px: 3
+    seed: 0
+  table:
+    frames: 5
+    near_object: 0.4
+    inlier_mm: 8.0
+    trials: 300
+    max_points: 20000
 tracker:
   method: memory_pool
   memory_neighbours: 2
@@ -244,6 +310,9 @@ recon:
     threshold: 0.08
     max_convex_hull: 16
     seed: 0
+assemble:
+  object_smoothing_frames: 5
+  hand_smoothing_frames: 5
 score:
   auc_max_distance: 0.1
   mesh_samples: 20000

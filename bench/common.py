@@ -43,3 +43,25 @@ def mean(rows: list[dict], key: str) -> float | None:
     """The mean of rows[i][key] over the rows that have it (None when none does)."""
     values = [r[key] for r in rows if r.get(key) is not None]
     return round(float(np.mean(values)), 3) if values else None
+
+
+def add_set_arguments(ap, what: str) -> None:
+    """The arguments every benchmark over the synthetic set takes: --data, --sequences, --frames, --seed, -o."""
+    from pathlib import Path as _Path
+
+    ap.add_argument("--data", type=_Path, default=_Path("/tmp/egoaero_bench_track"))
+    ap.add_argument("--sequences", nargs="+", default=list(DEFAULT_SET), help="object:motion pairs")
+    ap.add_argument("--frames", type=int, default=120)
+    ap.add_argument("--seed", type=int, default=100, help="base seed; sequence i uses seed + i")
+    ap.add_argument("-o", "--override", action="append", default=[], help=f"config override ({what}.key=value)")
+
+
+def linked_view(seq: Path, view: Path, leave_out: tuple[str, ...]) -> Path:
+    """`view`: a copy of sequence `seq` made of symlinks to its entries, minus those named in leave_out (the
+    caller may add its own versions of them)."""
+    if not (view / "meta.yaml").exists():
+        view.mkdir(parents=True, exist_ok=True)
+        for entry in seq.iterdir():
+            if entry.name not in leave_out and not (view / entry.name).exists():
+                (view / entry.name).symlink_to(entry.resolve())
+    return view

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from common import BIN, DEFAULT_SET, mean, run_child, sequence
+from common import BIN, add_set_arguments, mean, run_child, sequence
 
 METHODS = ("memory_pool", "icp", "frame_to_frame")
 
@@ -67,14 +67,10 @@ def _recovery(ok: np.ndarray, visibility: np.ndarray, settle: int) -> int | None
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--data", type=Path, default=Path("/tmp/egoaero_bench_track"))
-    ap.add_argument("--sequences", nargs="+", default=list(DEFAULT_SET), help="object:motion pairs")
+    add_set_arguments(ap, "tracker")
     ap.add_argument("--methods", nargs="+", default=list(METHODS))
     ap.add_argument("--modes", nargs="+", default=["clean", "hard"], choices=["clean", "hard"])
-    ap.add_argument("--frames", type=int, default=120)
-    ap.add_argument("--seed", type=int, default=100, help="base seed; sequence i uses seed + i")
     ap.add_argument("--settle", type=int, default=10)
-    ap.add_argument("-o", "--override", action="append", default=[], help="config override for every run")
     args = ap.parse_args()
     args.data.mkdir(parents=True, exist_ok=True)
     report: dict = {"frames": args.frames, "sequences": args.sequences, "seed": args.seed, "methods": {}}

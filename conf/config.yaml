@@ -4,7 +4,10 @@ defaults:
   - data: default
   - synth: default
   - ingest: default
+  - hand: default
+  - slam: default
   - tracker: default
   - recon: default
+  - assemble: default
   - score: default
   - _self_

@@ -75,10 +75,12 @@ class CoarseEstimate:
 class FeatureMatcher:
     """Detects and matches the configured 2D features (OpenCV) on observations."""
 
-    def __init__(self, cfg: CoarseConfig) -> None:
+    def __init__(self, cfg: CoarseConfig, sift_contrast: float = 0.04) -> None:
+        """sift_contrast: SIFT's contrastThreshold (OpenCV's default 0.04; low-contrast scenes such as a wooden
+        table top need ~0.01 for enough keypoints)."""
         self.cfg = cfg
         if cfg.features == "sift":
-            self._detector = cv2.SIFT_create(nfeatures=cfg.max_features)
+            self._detector = cv2.SIFT_create(nfeatures=cfg.max_features, contrastThreshold=sift_contrast)
             self._matcher = cv2.BFMatcher(cv2.NORM_L2)
         elif cfg.features == "orb":
             self._detector = cv2.ORB_create(nfeatures=cfg.max_features, edgeThreshold=15, patchSize=15)
@@ -94,11 +96,10 @@ class FeatureMatcher:
         if obs.empty:
             obs.features = empty
             return empty
-        keypoints, desc = self._detector.detectAndCompute(obs.gray, obs.valid.astype(np.uint8) * 255)
-        if desc is None or not keypoints:
+        uv, desc = self.detect(obs.gray, obs.valid)
+        if desc is None:
             obs.features = empty
             return empty
-        uv = np.array([k.pt for k in keypoints])
         cols = np.clip(np.round(uv[:, 0]).astype(int), 0, obs.valid.shape[1] - 1)
         rows = np.clip(np.round(uv[:, 1]).astype(int), 0, obs.valid.shape[0] - 1)
         ok = obs.valid[rows, cols]
@@ -106,6 +107,14 @@ class FeatureMatcher:
                               obs.normals[rows[ok], cols[ok]].astype(float))
         obs.features = feats
         return feats
+
+    def detect(self, gray: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        """Keypoints of an (H,W) uint8 image inside the (H,W) bool mask: (M,2) pixel positions (u, v) and their
+        (M,D) descriptors (None when there are none)."""
+        keypoints, desc = self._detector.detectAndCompute(gray, mask.astype(np.uint8) * 255)
+        if desc is None or not keypoints:
+            return np.zeros((0, 2)), None
+        return np.array([k.pt for k in keypoints]), desc
 
     def match(self, query: FrameFeatures, train: FrameFeatures) -> np.ndarray:
         """(P,2) index pairs (query, train) passing the ratio test and mutual best-match check."""

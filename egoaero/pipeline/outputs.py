@@ -27,8 +27,32 @@ OBJECT_MESH_STATS = "reconstruct_object/mesh_stats.json"
 HAND_JOINTS_BEFORE = "hand/joints_before.npy"
 HAND_JOINTS_AFTER = "hand/joints.npy"
 HAND_VALID = "hand/valid.npy"
-# ego_motion: (T,4,4) camera-to-world poses, metres
+# hand: corrected mesh vertices (T,V,3) float32, camera frame, metres, NaN where not valid; interpolated (T,) bool,
+# frames filled across a short gap (they are valid too)
+HAND_VERTICES = "hand/vertices.npy"
+HAND_INTERPOLATED = "hand/interpolated.npy"
+# hand mesh (npz): faces (F,3) int; label (V,) int egoaero.hand.skeleton.Region; finger (V,) int 0..4 thumb..little,
+# -1 palm; chain_weight (V,) float in [0,1] (finger-chain weight alpha); model () str, the model that produced
+# the vertices (open_hand | open_hand_fit | mano | none)
+HAND_MESH = "hand/mesh.npz"
+# hand depth correction (npz): delta (T,3) the applied translation Delta p_t, camera frame, metres (NaN where not
+# valid); delta_raw (T,3) the per-frame estimate before temporal smoothing (NaN where not trusted); inliers (T,)
+# int, candidates (T,) int visible vertices with an observed depth
+HAND_CORRECTION = "hand/depth_correction.npz"
+# hand MANO parameters (npz, only when MANO produced the vertices): pose (T,48) radians, betas (10,) the mean
+# shape beta-bar, transl (T,3) metres camera frame, depth correction applied
+HAND_MANO = "hand/mano.npz"
+# ego_motion: (T,4,4) camera-to-world poses, metres (world = the first camera frame); the same in TUM format
+# (timestamps = frame / fps) for evo; report (npz): source (T,) int8 egoaero.slam.ego_motion.PoseSource, inliers (T,)
+# int visual RANSAC inliers, points (T,) int static scan size; table plane (npz, world frame, normal up toward the
+# camera): normal (3,), offset () metres (absent when no plane was found)
 CAMERA_POSES = "ego_motion/camera_poses.npy"
+CAMERA_TUM = "ego_motion/camera_poses.tum"
+CAMERA_REPORT = "ego_motion/report.npz"
+TABLE_PLANE = "ego_motion/table_plane.npz"
+# assemble: the hand-object demo in the table frame (docs/demo_format.md): arrays (npz) and header (JSON)
+DEMO = "assemble/demo.npz"
+DEMO_HEADER = "assemble/demo.json"
 # contact_opt: per-frame gaps and corrections (npz; what egoaero.metrics.contact_metrics reads). Fingers are
 # thumb, index, middle, ring, little; gaps are signed distances to the object surface (> 0 floating, < 0
 # penetrating), NaN where there is no hand:

@@ -60,6 +60,36 @@ def test_run_and_eval_write_the_metrics_json(sequence, tmp_path):
     assert status.shape == (30,) and (status == 0).sum() == 1
     assert metrics["object"]["adds_auc"] > 90 and metrics["object"]["rot_err_deg_mean"] < 5
     assert metrics["timing"]["track_object_fps"] > 0
+    # hand: the depth correction removes most of the estimator's 2-5 cm depth bias; the camera is followed
+    assert metrics["hand"]["root_err_mm_after"] < 0.4 * metrics["hand"]["root_err_mm_before"]
+    assert metrics["camera"]["ate_rmse_mm"] < 10
+    # assemble: one demo in the table frame, the object resting on the table at its first frame
+    from egoaero.io.demo import read_demo
+
+    demo = read_demo(run / "assemble" / "demo.npz")
+    assert demo.header["frames"] == 30 and demo.header["table_plane"] == "fitted"
+    first = int(np.flatnonzero(demo.object_valid)[0])
+    np.testing.assert_allclose(demo.object_poses[first, :2, 3], 0.0, atol=5e-3)  # up to the light smoothing
+    assert 0.0 < demo.object_poses[first, 2, 3] < 0.12  # the can's frame origin is above the table, near it
+
+
+def test_a_depth_only_recording_runs_through_ego_motion(sequence, tmp_path):
+    bare = tmp_path / "bare"
+    bare.mkdir()
+    for name in ("rgb", "depth"):
+        shutil.copytree(sequence / name, bare / name)
+    for name in ("cam_K.txt", "meta.yaml"):
+        shutil.copy(sequence / name, bare / name)
+    (bare / "gt").mkdir()
+    shutil.copy(sequence / "gt" / "camera_poses.npy", bare / "gt")
+    run = tmp_path / "run"
+    res = _run("run", str(bare), "--out", str(run), "--until", "ego_motion")
+    assert res.returncode == 0, res.stderr
+    assert not np.load(run / "hand" / "valid.npy").any()
+    res = _run("eval", str(bare), str(run))
+    assert res.returncode == 0, res.stderr
+    metrics = json.loads(res.stdout)
+    assert metrics["camera"]["ate_rmse_mm"] < 10 and metrics["timing"]["ego_motion_fps"] > 0
 
 
 def test_user_mesh_and_hard_mode(tmp_path):

@@ -1,0 +1,77 @@
+"""Stage `assemble`: one demo file in the table frame (egoaero.demo) from the hand, ego_motion, track_object and
+reconstruct_object outputs. It is the interface contact optimization, quality assessment and retargeting read."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from egoaero.config import build_section
+from egoaero.demo.assemble import FORMAT, AssembleConfig, Demo, assemble
+from egoaero.geometry.plane import Plane
+from egoaero.io import Sequence, SequenceError
+from egoaero.io.demo import write_demo
+from egoaero.pipeline import outputs
+from egoaero.pipeline.stage import Stage, StageContext
+
+
+def assemble_config(params: dict[str, Any]) -> AssembleConfig:
+    return build_section(AssembleConfig, params, "assemble")
+
+
+def _need(ctx: StageContext, relative: str, stage: str) -> np.ndarray:
+    path = ctx.run.root / relative
+    if not path.is_file():
+        raise SequenceError(path, f"missing: assemble needs the {stage} stage's output (run it first)")
+    return np.load(path)
+
+
+def _plane(ctx: StageContext) -> Plane | None:
+    path = ctx.run.root / outputs.TABLE_PLANE
+    if not path.is_file():
+        return None
+    with np.load(path) as npz:
+        return Plane(np.asarray(npz["normal"], float), float(npz["offset"]))
+
+
+def _assemble(ctx: StageContext) -> dict[str, Any]:
+    cfg = assemble_config(ctx.params)
+    seq = Sequence.open(ctx.sequence)
+    hand_vertices = _need(ctx, outputs.HAND_VERTICES, "hand")
+    hand_joints = _need(ctx, outputs.HAND_JOINTS_AFTER, "hand")
+    hand_valid = _need(ctx, outputs.HAND_VALID, "hand").astype(bool)
+    hand_interpolated = _need(ctx, outputs.HAND_INTERPOLATED, "hand").astype(bool)
+    with np.load(ctx.run.root / outputs.HAND_MESH) as mesh:
+        faces, label, finger, chain = (mesh[k] for k in ("faces", "label", "finger", "chain_weight"))
+        hand_model = str(mesh["model"])
+    camera = _need(ctx, outputs.CAMERA_POSES, "ego_motion")
+    object_poses = _need(ctx, outputs.OBJECT_POSES, "track_object")
+    object_valid = _need(ctx, outputs.OBJECT_VALID, "track_object").astype(bool)
+    T = seq.num_frames
+    for name, a in (("hand", hand_joints), ("camera", camera), ("object", object_poses)):
+        if len(a) != T:
+            raise SequenceError(ctx.run.root, f"the {name} output has {len(a)} frames; the sequence has {T}")
+    plane = _plane(ctx)
+    W, verts, joints, obj, cam = assemble(hand_vertices, hand_joints, hand_valid, camera, object_poses,
+                                          object_valid, plane, cfg)
+    mesh_path = ctx.run.root / outputs.OBJECT_MESH
+    header = {
+        "format": FORMAT, "frames": T, "fps": seq.meta.fps, "units": "metres",
+        "frame": "table: z up out of the table, origin under the object's initial position, x toward the person",
+        "hand": seq.meta.hand, "hand_model": hand_model, "task": seq.meta.task,
+        "object_mesh": outputs.OBJECT_MESH if mesh_path.is_file() else None,
+        "object_collision": outputs.OBJECT_COLLISION_DIR if (ctx.run.root / outputs.OBJECT_COLLISION_DIR).is_dir()
+        else None,
+        "table_plane": "fitted" if plane is not None else "assumed (no plane found: the first camera's up)",
+        "smoothing_frames": {"object": cfg.object_smoothing_frames, "hand_root": cfg.hand_smoothing_frames},
+        "valid_frames": {"hand": int(hand_valid.sum()), "object": int(object_valid.sum())},
+    }
+    demo = Demo(hand_vertices=verts, hand_joints=joints, hand_valid=hand_valid, hand_interpolated=hand_interpolated,
+                hand_faces=faces, hand_label=label, hand_finger=finger, hand_chain_weight=chain, object_poses=obj,
+                object_valid=object_valid, camera_poses=cam, table_from_world=W, header=header)
+    write_demo(ctx.output(outputs.DEMO), ctx.output(outputs.DEMO_HEADER), demo)
+    return {"frames": T, "table_plane": plane is not None, **header["valid_frames"]}
+
+
+ASSEMBLE = Stage("assemble", _assemble)
