@@ -1,0 +1,78 @@
+"""Hand-object distances per contact region: the measurements contact optimization and quality assessment share.
+
+The signed distance is the paper's s_t(x) = (x - pi_t(x))^T n(pi_t(x)) against area-weighted samples of the object
+mesh (egoaero.geometry.surface.SurfaceSamples): > 0 floating, < 0 penetrating. A region's gap in a frame is the
+median over its vertices, robust to a few vertices of a region that curl around an edge.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from egoaero.geometry.se3 import inverse, transform_points
+from egoaero.geometry.surface import SurfaceSamples
+from egoaero.hand.skeleton import FINGER_PAD_REGION, FINGERS, Region
+
+
+def pad_vertex_sets(label: np.ndarray) -> list[np.ndarray]:
+    """Vertex indices of each finger's pad (thumb: pulp), in FINGERS order (thumb..little).
+
+    Args:
+        label: (V,) int per-vertex Region labels.
+    """
+    return [np.flatnonzero(label == int(FINGER_PAD_REGION[f])) for f in FINGERS]
+
+
+def thenar_vertices(label: np.ndarray) -> np.ndarray:
+    """Vertex indices of the thenar region (V,) labels."""
+    return np.flatnonzero(label == int(Region.THENAR))
+
+
+def vertex_signed_distances(vertices: np.ndarray, object_pose: np.ndarray, surface: SurfaceSamples
+                            ) -> tuple[np.ndarray, np.ndarray]:
+    """Signed distances of hand vertices to the object in one frame.
+
+    Args:
+        vertices: (N,3) hand vertices, table frame, metres.
+        object_pose: (4,4) object-to-table.
+        surface: samples of the object mesh, object frame.
+
+    Returns:
+        distance (N,) metres (> 0 outside); normal (N,3) the nearest sample's outward normal, table frame.
+    """
+    local = transform_points(inverse(object_pose), vertices)
+    sd = surface.signed_distance(local)
+    return sd.distance, sd.normal @ object_pose[:3, :3].T
+
+
+def region_gaps(hand_vertices: np.ndarray, hand_valid: np.ndarray, object_poses: np.ndarray,
+                object_valid: np.ndarray, surface: SurfaceSamples, regions: list[np.ndarray]) -> np.ndarray:
+    """(T,R) median signed distance of each region's vertices per frame, metres; NaN where the hand or the
+    object has no pose or a region has no vertices.
+
+    Args:
+        hand_vertices: (T,V,3) table frame; hand_valid: (T,) bool.
+        object_poses: (T,4,4) object-to-table; object_valid: (T,) bool.
+        regions: R arrays of vertex indices.
+    """
+    T = len(hand_vertices)
+    out = np.full((T, len(regions)), np.nan)
+    sizes = [len(r) for r in regions]
+    if not any(sizes):
+        return out
+    every = np.concatenate([r for r in regions if len(r)])
+    bounds = np.cumsum([0] + [s for s in sizes if s])
+    filled = [i for i, s in enumerate(sizes) if s]
+    for t in np.flatnonzero(hand_valid & object_valid):
+        d, _ = vertex_signed_distances(hand_vertices[t, every], object_poses[t], surface)
+        for k, i in enumerate(filled):
+            out[t, i] = np.median(d[bounds[k]:bounds[k + 1]])
+    return out
+
+
+def finger_gaps(hand_vertices: np.ndarray, hand_valid: np.ndarray, hand_label: np.ndarray,
+                object_poses: np.ndarray, object_valid: np.ndarray, surface: SurfaceSamples) -> np.ndarray:
+    """(T,5) per-finger contact gaps (thumb..little): the median signed distance over each fingertip pad's
+    vertices, metres; NaN where the hand or the object has no pose. What the metrics contract's contact block and
+    the quality report's per-finger states are computed from."""
+    return region_gaps(hand_vertices, hand_valid, object_poses, object_valid, surface, pad_vertex_sets(hand_label))
