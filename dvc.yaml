@@ -110,6 +110,39 @@ stages:
         - assemble
       outs:
         - runs/${key}/assemble
+  contact_opt:
+    foreach: ${sequences}
+    do:
+      cmd: python stages/contact_opt.py ${item.path} runs/${key}
+      deps:
+        - ${item.path}
+        - runs/${key}/assemble
+        - runs/${key}/reconstruct_object
+        - stages/contact_opt.py
+        - egoaero/contact
+        - egoaero/pipeline/contact_opt.py
+      params:
+        - contact
+      outs:
+        - runs/${key}/contact_opt
+  quality:
+    foreach: ${sequences}
+    do:
+      cmd: python stages/quality.py ${item.path} runs/${key}
+      deps:
+        - ${item.path}
+        - runs/${key}/assemble
+        - runs/${key}/contact_opt
+        - runs/${key}/track_object
+        - runs/${key}/reconstruct_object
+        - stages/quality.py
+        - egoaero/quality
+        - egoaero/contact/gaps.py
+        - egoaero/pipeline/quality.py
+      params:
+        - quality
+      outs:
+        - runs/${key}/quality
   score:
     foreach: ${sequences}
     do:
@@ -122,6 +155,8 @@ stages:
         - runs/${key}/hand
         - runs/${key}/ego_motion
         - runs/${key}/assemble
+        - runs/${key}/contact_opt
+        - runs/${key}/quality
         - stages/score.py
         - egoaero/pipeline/score.py
         - egoaero/metrics

@@ -313,6 +313,81 @@ recon:
 assemble:
   object_smoothing_frames: 5
   hand_smoothing_frames: 5
+contact:
+  enabled: true
+  surface_samples: 20000
+  seed: 0
+  window:
+    max_distance: 0.04
+    stage_padding: 6
+    frame_ranges: []
+  contact_fraction: 0.1
+  contact_gap: 0.0005
+  thenar_gap: 0.0018
+  region_weights:
+  - 1.0
+  - 1.0
+  - 0.5
+  thenar_max_distance: 0.01
+  max_translation: 0.034
+  max_rotation_deg: 0.0
+  max_finger_offset: 0.015
+  finger_iterations: 3
+  smoothing_window: 9
+  taper_frames: 6
+  penetration_epsilon: 0.002
+  max_pushback: 0.008
+  pushback_radius: 0.02
+quality:
+  projection:
+    delta_max: 0.025
+    target_gap: 0.0005
+    penetration_tolerance: 0.002
+    lam: 0.05
+    contact_weight: 1.0
+    penetration_weight: 1.0
+    temporal_weight: 0.5
+    iterations: 12
+  recoverability:
+    eps_gap: 0.003
+    eps_delta: 0.02
+    candidate_gap: 0.04
+    penetration_vertices: 20
+  window:
+    min_speed: 0.04
+    min_angular_speed: 20.0
+    span_frames: 3
+    min_motion_frames: 4
+    pad_frames: 3
+    near_gap: 0.02
+  tracking:
+    max_residual_mm: 5.0
+    min_inlier_ratio: 0.3
+    max_speed: 1.5
+    max_angular_speed: 900.0
+    max_interpolated_frames: 15
+  articulation:
+    flexion_min_deg:
+    - -45.0
+    - -30.0
+    - -35.0
+    flexion_max_deg:
+    - 120.0
+    - 170.0
+    - 130.0
+    abduction_max_deg: 35.0
+    lateral_max_deg: 30.0
+    bone_length_tolerance: 0.25
+  score:
+    alpha: 0.5
+    beta: 1.0
+    gamma: 6.0
+    residual_scale: 0.005
+    accept_score: 0.45
+    repair_score: 0.24
+  surface_samples: 20000
+  seed: 0
+  plots: true
 score:
   auc_max_distance: 0.1
   mesh_samples: 20000

@@ -9,5 +9,7 @@ defaults:
   - tracker: default
   - recon: default
   - assemble: default
+  - contact: default
+  - quality: default
   - score: default
   - _self_

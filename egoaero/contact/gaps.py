@@ -76,3 +76,38 @@ def finger_gaps(hand_vertices: np.ndarray, hand_valid: np.ndarray, hand_label: n
     vertices, metres; NaN where the hand or the object has no pose. What the metrics contract's contact block and
     the quality report's per-finger states are computed from."""
     return region_gaps(hand_vertices, hand_valid, object_poses, object_valid, surface, pad_vertex_sets(hand_label))
+
+
+def batched_signed_distances(points: np.ndarray, object_poses: np.ndarray, surface: SurfaceSamples,
+                             max_distance: float = np.inf, nearest: bool = False) -> tuple[np.ndarray, ...]:
+    """Signed distances of many frames' hand points in one k-d tree query (the vectorised form of
+    :func:`vertex_signed_distances`).
+
+    Args:
+        points: (F,M,3) hand points of F frames, table frame, metres.
+        object_poses: (F,4,4) object-to-table of the same frames.
+        surface: samples of the object mesh, object frame.
+        max_distance: metres; points farther than this from every sample are not resolved (cheaper queries).
+
+    Returns:
+        distance (F,M) metres (> 0 outside; +inf for unresolved points); normal (F,M,3) the nearest sample's
+        outward normal in the table frame (0 for unresolved points); with nearest, also (F,M,3) the nearest
+        sample pi(x), table frame.
+    """
+    F, M = points.shape[:2]
+    if F == 0 or M == 0:
+        return (np.zeros((F, M)), np.zeros((F, M, 3))) + ((np.zeros((F, M, 3)),) if nearest else ())
+    R, q = object_poses[:, :3, :3], object_poses[:, :3, 3]
+    # Object frame: R^T (x - q), per frame.
+    local = np.einsum("fji,fmj->fmi", R, np.asarray(points, float) - q[:, None])
+    dist, index = surface.tree.query(local.reshape(-1, 3), distance_upper_bound=max_distance, workers=-1)
+    found = np.isfinite(dist)
+    index = np.where(found, index, 0)
+    n_local = surface.normals[index] * found[:, None]
+    s = np.einsum("ij,ij->i", local.reshape(-1, 3) - surface.points[index], n_local)
+    s = np.where(found, s, np.inf).reshape(F, M)
+    normal = np.einsum("fij,fmj->fmi", R, n_local.reshape(F, M, 3))
+    if not nearest:
+        return s, normal
+    pi = np.einsum("fij,fmj->fmi", R, surface.points[index].reshape(F, M, 3)) + q[:, None]
+    return s, normal, pi

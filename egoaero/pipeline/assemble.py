@@ -11,7 +11,7 @@ from egoaero.config import build_section
 from egoaero.demo.assemble import FORMAT, AssembleConfig, Demo, assemble
 from egoaero.geometry.plane import Plane
 from egoaero.io import Sequence, SequenceError
-from egoaero.io.demo import write_demo
+from egoaero.io.demo import read_demo, write_demo
 from egoaero.pipeline import outputs
 from egoaero.pipeline.stage import Stage, StageContext
 
@@ -75,3 +75,11 @@ def _assemble(ctx: StageContext) -> dict[str, Any]:
 
 
 ASSEMBLE = Stage("assemble", _assemble)
+
+
+def load_assembled_demo(ctx: StageContext, stage: str) -> Demo:
+    """The assembled demo of the run, for the stages after assemble (a one-line error naming the file if absent)."""
+    src = ctx.run.root / outputs.DEMO
+    if not src.is_file():
+        raise SequenceError(src, f"missing: {stage} needs the assemble stage's demo (run it first)")
+    return read_demo(src, ctx.run.root / outputs.DEMO_HEADER)

@@ -60,10 +60,24 @@ DEMO_HEADER = "assemble/demo.json"
 #   opposing_finger (T,) int, 1..4 on grasp frames; penetration_after (T,) or (T,V) float >= 0, metres;
 #   wrist_before (T,3), wrist_after (T,3) float, metres, one common frame (table)
 CONTACT_REPORT = "contact_opt/contact_report.npz"
+# contact_opt: the optimized demo, the assemble format (docs/demo_format.md) with only hand_vertices/hand_joints
+# changed; its header adds contact_optimization {enabled, applied, skipped, active_frames, source}
+CONTACT_DEMO = "contact_opt/demo.npz"
+CONTACT_DEMO_HEADER = "contact_opt/demo.json"
 CONTACT_REPORT_KEYS = ("gaps_before", "gaps_after", "grasp", "opposing_finger", "penetration_after",
                        "wrist_before", "wrist_after")
-# quality: the decision report (JSON)
+# quality: the decision report (JSON: decision, score, terms, per-finger states, failure attribution)
 QUALITY_REPORT = "quality/quality.json"
+# quality per-frame diagnostics (npz), fingers thumb..little, metres: gaps_before, gaps_after (T,5) pad median
+# signed distances before/after the bounded projection; correction (T,5,3) Delta H_t^f table frame, correction_norm
+# (T,5); recoverable (T,5) bool; state (T,5) int8 egoaero.quality.score.ContactState; window, moving, track_failure,
+# articulation_failure, motion_without_contact (T,) bool; penetration_before/after (T,); candidates (5,) bool; q_rec
+# (5,); gaps_contact_opt (T,5) when contact_opt ran
+QUALITY_DIAGNOSTICS = "quality/diagnostics.npz"
+# quality report images (PNG): gaps per finger over time, corrections and contact states, a summary page
+QUALITY_GAPS_PLOT = "quality/gaps.png"
+QUALITY_CORRECTIONS_PLOT = "quality/corrections.png"
+QUALITY_SUMMARY_PLOT = "quality/summary.png"
 # retarget: robot vs human tips/keypoints (npz; what egoaero.metrics.retarget_metrics reads), one common frame
 # (table), metres; robot keypoint k corresponds to human keypoint k:
 #   robot_tips (T,5,3), human_tips (T,5,3) thumb..little; robot_keypoints (T,K,3), human_keypoints (T,K,3);
