@@ -332,7 +332,7 @@ contact:
   max_translation: 0.034
   max_rotation_deg: 0.0
   max_finger_offset: 0.015
-  finger_iterations: 3
+  finger_iterations: 6
   smoothing_window: 9
   taper_frames: 6
   penetration_epsilon: 0.002
@@ -383,8 +383,9 @@ quality:
     beta: 1.0
     gamma: 6.0
     residual_scale: 0.005
-    accept_score: 0.45
-    repair_score: 0.24
+    accept_score: 0.55
+    repair_score: 0.3
+  contact_fraction: 0.1
   surface_samples: 20000
   seed: 0
   plots: true

@@ -17,7 +17,7 @@ thenar_max_distance: 0.01   # the thenar attracts only when it is already this c
 max_translation: 0.034      # Delta_max, whole-hand translation bound (paper: 34 mm)
 max_rotation_deg: 0.0       # whole-hand rotation bound (paper: 0 deg, disabled; only 0 is supported)
 max_finger_offset: 0.015    # local finger displacement bound (paper: 15 mm)
-finger_iterations: 3        # the offsets are re-solved on the moved fingers: near an edge or a curved rim the
+finger_iterations: 6        # the offsets are re-solved on the moved fingers: near an edge or a curved rim the
                             # nearest surface point changes as a pad moves, so one linear step falls short
 smoothing_window: 9         # frames, triangular kernel (paper: 9), for translation and finger offsets
 taper_frames: 6             # frames of boundary transition at each end of an active segment (paper: 6)

@@ -40,8 +40,10 @@ score:                      # Q = exp(-alpha R_after - beta B_repair - gamma U_u
   beta: 1.0
   gamma: 6.0
   residual_scale: 0.005     # metres, R_after = (residual gap + residual penetration) / residual_scale
-  accept_score: 0.45        # Q >= accept_score: accept (tuned on bench/quality.py --split tune)
-  repair_score: 0.24        # Q >= repair_score: repairable; below: recapture
+  accept_score: 0.55        # Q >= accept_score: accept (set on bench/quality.py --split tune, never on heldout)
+  repair_score: 0.3         # Q >= repair_score: repairable; below: recapture
+contact_fraction: 0.1       # a pad's gap: mean signed distance of this fraction of its vertices nearest the object
+                            # (the contact points; the same statistic as contact.contact_fraction)
 surface_samples: 20000      # object surface samples for signed distances
 seed: 0                     # surface sampling seed
 plots: true                 # write gaps.png, corrections.png, summary.png next to quality.json

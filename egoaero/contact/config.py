@@ -48,7 +48,7 @@ class ContactConfig:
     max_translation: float = 0.034        # Delta_max, the whole-hand translation bound
     max_rotation_deg: float = 0.0         # whole-hand rotation bound; 0 = disabled (the paper's default)
     max_finger_offset: float = 0.015      # the local finger displacement bound (|alpha_i delta| <= this)
-    finger_iterations: int = 3            # re-measure and re-solve the finger offsets this many times
+    finger_iterations: int = 6            # re-measure and re-solve the finger offsets this many times
     smoothing_window: int = 9             # triangular kernel length over an active segment (odd)
     taper_frames: int = 6                 # boundary transition at each end of an active segment
     penetration_epsilon: float = 0.002    # epsilon: light penetration allowed; deeper points are pushed back

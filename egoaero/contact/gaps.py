@@ -2,7 +2,9 @@
 
 The signed distance is the paper's s_t(x) = (x - pi_t(x))^T n(pi_t(x)) against area-weighted samples of the object
 mesh (egoaero.geometry.surface.SurfaceSamples): > 0 floating, < 0 penetrating. A region's gap in a frame is the
-median over its vertices, robust to a few vertices of a region that curl around an edge.
+distance statistic of its contact points: the mean over the `fraction` of its vertices nearest the object. Not the
+median over the whole region: a fingertip pad wraps around the finger, so on a touching ground-truth grasp its
+median vertex is 3-16 mm off the surface while the patch that touches is within a millimetre.
 """
 
 from __future__ import annotations
@@ -45,9 +47,24 @@ def vertex_signed_distances(vertices: np.ndarray, object_pose: np.ndarray, surfa
     return sd.distance, sd.normal @ object_pose[:3, :3].T
 
 
+def contact_count(region_size: int, fraction: float) -> int:
+    """How many of a region's vertices are its contact points: ceil(fraction * size), at least 1 (0 if empty)."""
+    return min(region_size, max(1, int(np.ceil(fraction * region_size)))) if region_size else 0
+
+
+def contact_statistic(s: np.ndarray, fraction: float) -> np.ndarray:
+    """(F,) the distance statistic of a region from its vertices' signed distances s (F,m): the mean of the
+    contact_count(m, fraction) smallest; NaN for an empty region."""
+    k = contact_count(s.shape[1], fraction)
+    if k == 0:
+        return np.full(len(s), np.nan)
+    return np.partition(s, k - 1, axis=1)[:, :k].mean(axis=1)
+
+
 def region_gaps(hand_vertices: np.ndarray, hand_valid: np.ndarray, object_poses: np.ndarray,
-                object_valid: np.ndarray, surface: SurfaceSamples, regions: list[np.ndarray]) -> np.ndarray:
-    """(T,R) median signed distance of each region's vertices per frame, metres; NaN where the hand or the
+                object_valid: np.ndarray, surface: SurfaceSamples, regions: list[np.ndarray],
+                fraction: float) -> np.ndarray:
+    """(T,R) distance statistic (contact_statistic) of each region per frame, metres; NaN where the hand or the
     object has no pose or a region has no vertices.
 
     Args:
@@ -66,16 +83,18 @@ def region_gaps(hand_vertices: np.ndarray, hand_valid: np.ndarray, object_poses:
     for t in np.flatnonzero(hand_valid & object_valid):
         d, _ = vertex_signed_distances(hand_vertices[t, every], object_poses[t], surface)
         for k, i in enumerate(filled):
-            out[t, i] = np.median(d[bounds[k]:bounds[k + 1]])
+            out[t, i] = contact_statistic(d[None, bounds[k]:bounds[k + 1]], fraction)[0]
     return out
 
 
 def finger_gaps(hand_vertices: np.ndarray, hand_valid: np.ndarray, hand_label: np.ndarray,
-                object_poses: np.ndarray, object_valid: np.ndarray, surface: SurfaceSamples) -> np.ndarray:
-    """(T,5) per-finger contact gaps (thumb..little): the median signed distance over each fingertip pad's
-    vertices, metres; NaN where the hand or the object has no pose. What the metrics contract's contact block and
-    the quality report's per-finger states are computed from."""
-    return region_gaps(hand_vertices, hand_valid, object_poses, object_valid, surface, pad_vertex_sets(hand_label))
+                object_poses: np.ndarray, object_valid: np.ndarray, surface: SurfaceSamples,
+                fraction: float) -> np.ndarray:
+    """(T,5) per-finger contact gaps (thumb..little): the distance statistic of each fingertip pad, metres; NaN
+    where the hand or the object has no pose. What the metrics contract's contact block and the quality report's
+    per-finger states are computed from."""
+    return region_gaps(hand_vertices, hand_valid, object_poses, object_valid, surface, pad_vertex_sets(hand_label),
+                       fraction)
 
 
 def batched_signed_distances(points: np.ndarray, object_poses: np.ndarray, surface: SurfaceSamples,

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from egoaero.contact.config import ContactConfig
-from egoaero.contact.gaps import batched_signed_distances
+from egoaero.contact.gaps import batched_signed_distances, contact_count
 from egoaero.contact.regions import THUMB, ContactRegions, joint_chain_weights, joint_fingers, select_opposing
 from egoaero.contact.window import active_window, boundary_taper, smooth_on_segments
 from egoaero.geometry.surface import SurfaceSamples
@@ -94,7 +94,7 @@ class _Measure:
         """
         sl = self.slices[region]
         m = sl.stop - sl.start
-        k = min(m, max(1, int(np.ceil(fraction * m)))) if m else 0
+        k = contact_count(m, fraction)
         if k == 0:
             empty = np.zeros((len(s), 0), np.int64)
             return np.zeros((len(s), 0)), np.zeros((len(s), 0, 3)), empty, empty

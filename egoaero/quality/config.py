@@ -128,8 +128,8 @@ class ScoreConfig:
     beta: float = 1.0
     gamma: float = 6.0
     residual_scale: float = 0.005   # metres: R_after is the residual gap + penetration in units of this
-    accept_score: float = 0.45      # Q >= this: accept
-    repair_score: float = 0.24      # Q >= this: repairable (accept after repair); below: recapture
+    accept_score: float = 0.55      # Q >= this: accept
+    repair_score: float = 0.3       # Q >= this: repairable (accept after repair); below: recapture
 
     def __post_init__(self) -> None:
         _non_negative("quality.score", alpha=self.alpha, beta=self.beta, gamma=self.gamma)
@@ -147,10 +147,14 @@ class QualityConfig:
     tracking: TrackingConfig = field(default_factory=TrackingConfig)
     articulation: ArticulationConfig = field(default_factory=ArticulationConfig)
     score: ScoreConfig = field(default_factory=ScoreConfig)
+    contact_fraction: float = 0.1   # a pad's gap: mean signed distance of this fraction of its vertices nearest
+                                    # the object (egoaero.contact.gaps.contact_statistic; as contact.contact_fraction)
     surface_samples: int = 20000    # object surface samples for the signed distance
     seed: int = 0                   # surface sampling seed (the report is deterministic for a seed)
     plots: bool = True              # write the PNG report next to quality.json
 
     def __post_init__(self) -> None:
+        if not 0 < self.contact_fraction <= 1:
+            raise ValueError(f"quality.contact_fraction must be in (0, 1], got {self.contact_fraction}")
         if self.surface_samples < 100:
             raise ValueError(f"quality.surface_samples must be >= 100, got {self.surface_samples}")

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from egoaero.geometry.se3 import inverse
+from egoaero.contact.gaps import contact_count
 from egoaero.geometry.surface import SurfaceSamples
 from egoaero.quality.config import ProjectionConfig
 
@@ -54,7 +55,7 @@ def _clip_ball(delta: np.ndarray, radius: float) -> np.ndarray:
 def bounded_projection(hand_vertices: np.ndarray, hand_valid: np.ndarray, hand_finger: np.ndarray,
                        hand_chain_weight: np.ndarray, pads: list[np.ndarray], object_poses: np.ndarray,
                        object_valid: np.ndarray, window: np.ndarray, candidates: np.ndarray,
-                       surface: SurfaceSamples, cfg: ProjectionConfig) -> Projection:
+                       surface: SurfaceSamples, cfg: ProjectionConfig, fraction: float) -> Projection:
     """Project the hand onto the nearest boundedly-corrected contact-consistent state.
 
     Args:
@@ -65,6 +66,7 @@ def bounded_projection(hand_vertices: np.ndarray, hand_valid: np.ndarray, hand_f
         window: (T,) bool, the active manipulation window W.
         candidates: (5,) bool, the fingers E_contact pulls toward the object.
         surface: object surface samples, object frame.
+        fraction: a pad's gap is the mean signed distance of this fraction of its vertices nearest the object.
     """
     T, V, _ = hand_vertices.shape
     projected = np.asarray(window, bool) & np.asarray(hand_valid, bool) & np.asarray(object_valid, bool)
@@ -105,8 +107,13 @@ def bounded_projection(hand_vertices: np.ndarray, hand_valid: np.ndarray, hand_f
             b = np.zeros((n_f, 3))
             d0 = delta[:, f]
             if candidates[f] and len(pad_in[f]):
-                g = np.median(s[:, pad_in[f]], axis=1)
-                jc = jac[:, pad_in[f]].mean(axis=1)
+                # The pad's contact points (its vertices nearest the object) carry the gap and its Jacobian.
+                sp, jp = s[:, pad_in[f]], jac[:, pad_in[f]]
+                k = contact_count(sp.shape[1], fraction)
+                near = np.argpartition(sp, k - 1, axis=1)[:, :k]
+                rows = np.arange(n_f)[:, None]
+                g = sp[rows, near].mean(axis=1)
+                jc = jp[rows, near].mean(axis=1)
                 r = g - cfg.target_gap
                 on = r > 0
                 # residual r(Delta) = r + jc . (Delta - d0)

@@ -56,7 +56,7 @@ def gaps_figure(a: QualityAssessment, cfg: QualityConfig) -> np.ndarray:
         ax.set_ylim(max(-20.0, finite.min() * 1000 - 2), min(60.0, finite.max() * 1000 + 2))
     axes[0].legend(fontsize=7, loc="upper right", ncol=4)
     axes[-1].set_xlabel("frame (shaded: active window W)")
-    fig.suptitle(f"Contact gaps per finger (median over the fingertip pad) -- decision: {a.decision}, Q = {a.score:.3f}")
+    fig.suptitle(f"Contact gaps per finger (the fingertip pad's contact points) -- decision: {a.decision}, Q = {a.score:.3f}")
     fig.tight_layout()
     return _to_image(fig)
 

@@ -2,7 +2,7 @@
 Assessment"): project the demo with bounded, local finger corrections, then measure what the projection could
 and could not recover.
 
-    g_t^f (before/after) = median_{v in P_f} d(v_t, M_O)      pad P_f of finger f, signed distance to the mesh
+    g_t^f (before/after) = mean over the contact points of pad P_f (its vertices nearest the object) of d(v_t, M_O)
     Q_rec^f  = 1/|W| sum_{t in W} 1[g_t^{f,after} < eps_g  and  ||Delta H_t^f|| < eps_Delta]
     B_repair = median_{t in W, f in C} ||Delta H_t^f|| / delta_max
     R_after  = (mean_{t,f in C} ReLU(g_t^{f,after} - eps_g) + mean_t pen_t^after) / residual_scale
@@ -192,7 +192,8 @@ def assess(demo: Demo, surface: SurfaceSamples, centroid: np.ndarray, evidence: 
     hand_valid = np.asarray(demo.hand_valid, bool)
     obj_valid = np.asarray(demo.object_valid, bool) & np.isfinite(demo.object_poses).all(axis=(1, 2))
     pads = pad_vertex_sets(demo.hand_label)
-    gaps_before = finger_gaps(demo.hand_vertices, hand_valid, demo.hand_label, demo.object_poses, obj_valid, surface)
+    gaps_before = finger_gaps(demo.hand_vertices, hand_valid, demo.hand_label, demo.object_poses, obj_valid, surface,
+                              cfg.contact_fraction)
 
     moving = object_motion(demo.object_poses, obj_valid, centroid, fps, cfg.window)
     with np.errstate(all="ignore"):
@@ -214,8 +215,10 @@ def assess(demo: Demo, surface: SurfaceSamples, centroid: np.ndarray, evidence: 
         candidates |= np.nan_to_num(med, nan=np.inf) < rc.candidate_gap
 
     proj = bounded_projection(demo.hand_vertices, hand_valid, demo.hand_finger, demo.hand_chain_weight, pads,
-                              demo.object_poses, obj_valid, W, candidates, surface, cfg.projection)
-    gaps_after = finger_gaps(proj.vertices, hand_valid, demo.hand_label, demo.object_poses, obj_valid, surface)
+                              demo.object_poses, obj_valid, W, candidates, surface, cfg.projection,
+                              cfg.contact_fraction)
+    gaps_after = finger_gaps(proj.vertices, hand_valid, demo.hand_label, demo.object_poses, obj_valid, surface,
+                             cfg.contact_fraction)
     norms = proj.norms
     with np.errstate(invalid="ignore"):
         recoverable = (gaps_after < rc.eps_gap) & (norms < rc.eps_delta) & proj.projected[:, None]
@@ -288,7 +291,7 @@ def assess(demo: Demo, surface: SurfaceSamples, centroid: np.ndarray, evidence: 
     gaps_ref = None
     if reference_vertices is not None:
         gaps_ref = finger_gaps(reference_vertices, hand_valid & np.isfinite(reference_vertices).all(axis=(1, 2)),
-                               demo.hand_label, demo.object_poses, obj_valid, surface)
+                               demo.hand_label, demo.object_poses, obj_valid, surface, cfg.contact_fraction)
     return QualityAssessment(
         decision=decision, score=score, terms=terms, contributions=contributions, attribution=attribution,
         candidates=candidates, opposing_finger=opposing, q_rec=q_rec, gaps_before=gaps_before, gaps_after=gaps_after,

@@ -7,18 +7,19 @@ from egoaero.geometry.surface import SurfaceSamples
 from egoaero.hand.skeleton import FINGER_PAD_REGION, FINGERS
 
 
-def test_region_gaps_are_signed_medians_in_the_moving_object_frame():
+def test_region_gaps_average_the_nearest_vertices_in_the_moving_object_frame():
     box = trimesh.creation.box(extents=(0.1, 0.1, 0.1))
     surface = SurfaceSamples.from_mesh(box, 20000, np.random.default_rng(0))
     pose = se3.make_pose(np.eye(3), np.array([0.3, 0.0, 0.05]))
     # three vertices 5 mm above the top face, one 2 mm inside it
     verts = np.array([[0.3, 0.0, 0.105], [0.31, 0.0, 0.105], [0.29, 0.01, 0.105], [0.3, 0.0, 0.098]])[None]
     gaps = region_gaps(verts, np.array([True]), pose[None], np.array([True]), surface,
-                       [np.array([0, 1, 2]), np.array([3]), np.array([], int)])
+                       [np.array([0, 1, 2]), np.array([3]), np.array([], int), np.array([0, 1, 2, 3])], 0.5)
     np.testing.assert_allclose(gaps[0, :2], [0.005, -0.002], atol=1e-3)
+    np.testing.assert_allclose(gaps[0, 3], (0.005 - 0.002) / 2, atol=1e-3)  # the nearer half: one above, one inside
     assert np.isnan(gaps[0, 2])
     assert np.isnan(region_gaps(verts, np.array([False]), pose[None], np.array([True]), surface,
-                                [np.array([0])])).all()
+                                [np.array([0])], 0.1)).all()
 
 
 def test_finger_gaps_follow_the_pad_labels():
@@ -26,5 +27,5 @@ def test_finger_gaps_follow_the_pad_labels():
     surface = SurfaceSamples.from_mesh(box, 20000, np.random.default_rng(0))
     label = np.array([int(FINGER_PAD_REGION[f]) for f in FINGERS])
     verts = np.array([[0.0, 0.0, 0.05 + 0.001 * (k + 1)] for k in range(5)])[None]
-    gaps = finger_gaps(verts, np.array([True]), label, np.eye(4)[None], np.array([True]), surface)
+    gaps = finger_gaps(verts, np.array([True]), label, np.eye(4)[None], np.array([True]), surface, 0.1)
     np.testing.assert_allclose(gaps[0], 0.001 * np.arange(1, 6), atol=5e-4)

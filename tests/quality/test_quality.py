@@ -100,7 +100,8 @@ def test_floating_hand_is_repaired_within_the_bound(hand, surface):
     assert a.attribution[0] in ("repair_budget", "residual_gap")
     assert assess(_demo(hand, offset=0.012), surface, np.zeros(3), _clean(), _cfg(repair_score=0.2)).decision \
         == "repairable"
-    assert (a.state[W][:, a.candidates] == ContactState.REPAIRED).mean() > 0.5
+    recovered = np.isin(a.state[W][:, a.candidates], [ContactState.REPAIRED, ContactState.CONTACT])
+    assert recovered.mean() > 0.5 and (a.state[W][:, a.candidates] == ContactState.REPAIRED).any()
 
 
 def test_the_bound_holds_and_the_object_and_palm_do_not_move(hand, surface):
@@ -109,14 +110,14 @@ def test_the_bound_holds_and_the_object_and_palm_do_not_move(hand, surface):
     pads = pad_vertex_sets(demo.hand_label)
     proj = bounded_projection(demo.hand_vertices, demo.hand_valid, demo.hand_finger, demo.hand_chain_weight, pads,
                               demo.object_poses, demo.object_valid, np.ones(T, bool), np.ones(5, bool), surface,
-                              cfg.projection)
+                              cfg.projection, cfg.contact_fraction)
     assert np.allclose(proj.norms.max(), cfg.projection.delta_max)
     palm = demo.hand_finger < 0
     assert np.array_equal(proj.vertices[:, palm], demo.hand_vertices[:, palm])
 
 
 def test_hand_far_from_moving_object_is_recaptured(hand, surface):
-    a = assess(_demo(hand, far=0.15), surface, np.zeros(3), _clean(), _cfg())
+    a = assess(_demo(hand, far=0.3), surface, np.zeros(3), _clean(), _cfg())  # beyond every pad's reach
     assert a.decision == "recapture"
     assert a.terms["u_motion"] == 1.0
     assert "object_motion_without_contact" in a.attribution[:2]
