@@ -134,6 +134,7 @@ slam:
     keyframe_inliers: 40
     keyframe_min_inliers: 25
     relocalize_frames: 10
+    keyframe_pool: 8
     bridge_icp_frames: 15
     normal_step_px: 3
     seed: 0

@@ -29,7 +29,8 @@ visual:                    # 2D features on the static background, lifted with d
   min_inlier_fraction: 0.15
   keyframe_inliers: 40     # fewer inliers against the keyframe: the frame becomes the keyframe ...
   keyframe_min_inliers: 25 # ... unless its own pose rests on fewer than this
-  relocalize_frames: 10    # ICP-only frames before the old keyframe is given up
+  relocalize_frames: 10    # ICP-only frames before the old keyframe is given up ...
+  keyframe_pool: 8         # ... the last visually placed keyframes are tried first until one places a frame again
   bridge_icp_frames: 15    # offline: ICP stretches up to this long between visual frames are interpolated instead
   normal_step_px: 3
   seed: 0

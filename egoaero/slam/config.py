@@ -56,7 +56,9 @@ class VisualConfig:
     keyframe_inliers: int = 40        # fewer inliers against the keyframe: this frame becomes the keyframe ...
     keyframe_min_inliers: int = 25    # ... unless its own pose rests on fewer than this (a weak pose would anchor
                                       # every later frame)
-    relocalize_frames: int = 10       # after this many ICP-only frames the old keyframe is given up
+    relocalize_frames: int = 10       # after this many ICP-only frames the old keyframe is given up ...
+    keyframe_pool: int = 8            # ... but the last visually placed keyframes are tried first until one
+                                      # places a frame again
     bridge_icp_frames: int = 15       # offline: ICP stretches up to this long between visual frames are bridged
     normal_step_px: int = 3
     seed: int = 0

@@ -79,13 +79,13 @@ class EgoMotion:
         inliers = 0
         if self.visual is not None:
             features = self.visual.features(rgb, depth, self.K, keep)
-            estimate = self.visual.estimate(features)
+            estimate = self.visual.estimate(features, self._plausible)
             inliers = estimate.inliers
-            if estimate.pose is not None and self._plausible(estimate.pose):
+            if estimate.pose is not None:
                 self.icp_run = self.since_placed = 0
                 self.kiss.accept(points, estimate.pose)
                 if self.cfg.visual.keyframe_min_inliers <= inliers < self.cfg.visual.keyframe_inliers:
-                    self.visual.set_keyframe(features, estimate.pose)
+                    self.visual.set_keyframe(features, estimate.pose, trusted=self.visual.trusted)
                 return CameraPose(estimate.pose, PoseSource.VISUAL, inliers, len(points))
         if len(points) < self.cfg.scene.min_points:
             return CameraPose(self.kiss.last_pose, PoseSource.LOST, inliers, len(points))
@@ -100,7 +100,7 @@ class EgoMotion:
             # re-localised against it; only a long ICP-only stretch means the camera has moved on to a new view.
             self.icp_run += 1
             if self.icp_run >= self.cfg.visual.relocalize_frames and len(features) >= self.cfg.visual.keyframe_inliers:
-                self.visual.set_keyframe(features, pose)
+                self.visual.set_keyframe(features, pose, trusted=False)
                 self.icp_run = 0
         return CameraPose(pose, PoseSource.ICP, inliers, len(points))
 

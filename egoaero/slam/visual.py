@@ -9,7 +9,9 @@ the error from accumulating while the camera stays near the keyframe's view. The
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
+from typing import Callable
 
 import cv2
 import numpy as np
@@ -38,8 +40,13 @@ class VisualOdometry:
                                    min_inlier_fraction=cfg.min_inlier_fraction, seed=cfg.seed)
         self.matcher = FeatureMatcher(self.coarse, sift_contrast=cfg.sift_contrast)
         self.rng = np.random.default_rng(cfg.seed)
-        # The keyframe's features with points and normals in the world frame.
+        # The keyframe's features with points and normals in the world frame, and whether its pose was placed
+        # visually (trusted) or by ICP through a stretch the features could not place.
         self.keyframe: FrameFeatures | None = None
+        self.trusted = True
+        # Earlier visually placed keyframes, newest last: after an ICP stretch the view is re-localised against
+        # them, so a pose ICP slid on (a forearm filling the view) does not anchor every later frame.
+        self.pool: deque[FrameFeatures] = deque(maxlen=cfg.keyframe_pool)
 
     def features(self, rgb: np.ndarray, depth: np.ndarray, K: np.ndarray, keep: np.ndarray) -> FrameFeatures:
         """Keypoints of the kept pixels with valid depth; points (M,3) and normals (M,3) in the camera frame."""
@@ -49,19 +56,36 @@ class VisualOdometry:
         ok, points, normals = lift(depth, K, keep, uv, self.cfg.normal_step_px)
         return FrameFeatures(desc[ok], points, normals)
 
-    def estimate(self, frame: FrameFeatures) -> VisualEstimate:
-        """The frame's camera-to-world pose from its matches to the keyframe."""
-        if self.keyframe is None:
-            return VisualEstimate(None, 0, 0)
-        pairs = self.matcher.match(frame, self.keyframe)
+    def _against(self, frame: FrameFeatures, keyframe: FrameFeatures) -> VisualEstimate:
+        pairs = self.matcher.match(frame, keyframe)
         q, k = pairs[:, 0], pairs[:, 1]
-        est = ransac_pose(frame.points[q], frame.normals[q], self.keyframe.points[k], self.keyframe.normals[k],
+        est = ransac_pose(frame.points[q], frame.normals[q], keyframe.points[k], keyframe.normals[k],
                           self.coarse, self.rng)
         # ransac_pose maps the reference (world) points into the current camera: world-to-camera.
         pose = None if est.pose is None else inverse(est.pose)
         return VisualEstimate(pose, est.inliers, len(pairs))
 
-    def set_keyframe(self, frame: FrameFeatures, pose: np.ndarray) -> None:
-        """frame: camera-frame features; pose: (4,4) its camera-to-world pose."""
+    def estimate(self, frame: FrameFeatures, plausible: Callable[[np.ndarray], bool]) -> VisualEstimate:
+        """The frame's camera-to-world pose from its matches to the keyframe (None unless `plausible` accepts
+        it); while the keyframe is ICP-placed, the trusted pool is tried first (newest first) and a keyframe that
+        places the frame becomes current."""
+        if self.keyframe is None:
+            return VisualEstimate(None, 0, 0)
+        if not self.trusted:
+            for old in reversed(self.pool):
+                est = self._against(frame, old)
+                if est.pose is not None and plausible(est.pose):
+                    self.keyframe, self.trusted = old, True
+                    return est
+        est = self._against(frame, self.keyframe)
+        if est.pose is not None and not plausible(est.pose):
+            return VisualEstimate(None, est.inliers, est.matches)
+        return est
+
+    def set_keyframe(self, frame: FrameFeatures, pose: np.ndarray, trusted: bool = True) -> None:
+        """frame: camera-frame features; pose: (4,4) its camera-to-world pose; trusted: placed visually."""
         R, t = pose[:3, :3], pose[:3, 3]
         self.keyframe = FrameFeatures(frame.descriptors, frame.points @ R.T + t, frame.normals @ R.T)
+        self.trusted = trusted
+        if trusted:
+            self.pool.append(self.keyframe)

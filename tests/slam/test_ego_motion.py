@@ -109,3 +109,23 @@ def test_table_frame_has_z_up_origin_under_the_object_and_x_toward_the_person():
     assert in_table[1, 2] == pytest.approx(0.5, abs=3e-3)  # camera 0.5 m above the table
     assert in_table[1, 0] > 0.4 and abs(in_table[1, 1]) < 3e-3  # x points toward the person
     np.testing.assert_allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3), atol=1e-9)
+
+
+def test_an_icp_placed_keyframe_gives_way_to_the_trusted_pool():
+    from egoaero.slam.visual import VisualOdometry
+
+    tex = texture()
+    poses = trajectory(6)
+    vo = VisualOdometry(CFG.visual)
+    rgb, depth = render(poses[0], tex)
+    vo.set_keyframe(vo.features(rgb, depth, K, depth > 0), poses[0])
+    wrong = poses[3].copy()
+    wrong[:3, 3] += [0.05, 0.0, 0.0]  # where ICP slid to while the view was blocked
+    rgb3, depth3 = render(poses[3], tex)
+    vo.set_keyframe(vo.features(rgb3, depth3, K, depth3 > 0), wrong, trusted=False)
+    rgb5, depth5 = render(poses[5], tex)
+    est = vo.estimate(vo.features(rgb5, depth5, K, depth5 > 0), lambda pose: True)
+    assert vo.trusted and est.pose is not None
+    assert np.linalg.norm(est.pose[:3, 3] - poses[5][:3, 3]) < 0.003  # placed by the trusted keyframe
+    # A pose the gate refuses is no pose.
+    assert vo.estimate(vo.features(rgb5, depth5, K, depth5 > 0), lambda pose: False).pose is None
