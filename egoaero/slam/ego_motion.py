@@ -104,6 +104,7 @@ class EgoMotion:
                 self.icp_run = 0
         return CameraPose(pose, PoseSource.ICP, inliers, len(points))
 
+
 def bridge_gaps(poses: np.ndarray, source: np.ndarray, max_icp_run: int) -> np.ndarray:
     """Offline: stretches the visual odometry could not place are re-estimated by SE(3) interpolation between the
     visually placed frames around them (the head moves smoothly over a second, while depth-only ICP against a
