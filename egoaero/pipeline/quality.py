@@ -15,7 +15,7 @@ import trimesh
 
 from egoaero.config import build_section
 from egoaero.geometry.surface import SurfaceSamples
-from egoaero.io import SequenceError, atomic_save_npz, atomic_write_json, atomic_write_png
+from egoaero.io import atomic_save_npz, atomic_write_json, atomic_write_png
 from egoaero.io.demo import read_demo
 from egoaero.pipeline import outputs
 from egoaero.pipeline.assemble import load_assembled_demo
@@ -49,8 +49,15 @@ def _quality(ctx: StageContext) -> dict[str, Any]:
     demo = load_assembled_demo(ctx, "quality")
     mesh_rel = demo.header.get("object_mesh")
     if not mesh_rel or not (ctx.run.root / mesh_rel).is_file():
-        raise SequenceError(ctx.run.root / (mesh_rel or outputs.OBJECT_MESH),
-                            "missing: quality needs the object mesh (run reconstruct_object, then assemble)")
+        # Not an input error: reconstruct_object ran and found nothing to mesh (the tracker kept no keyframe).
+        # A demo without object geometry cannot be replayed or repaired, which is itself the assessment.
+        why = "no object mesh: reconstruct_object wrote none, so the demo cannot be replayed"
+        print(f"quality: {why}; decision recapture")
+        atomic_write_json(ctx.output(outputs.QUALITY_REPORT), {
+            "decision": "recapture", "score": 0.0, "primary_failure": "object_reconstruction",
+            "attribution": ["object_reconstruction"], "notes": [why], "frames": int(len(demo.hand_vertices)),
+            "inputs": {"demo": outputs.DEMO, "object_mesh": None, "contact_opt_demo": None}})
+        return {"frames": int(len(demo.hand_vertices)), "decision": "recapture", "score": 0.0, "skipped": why}
     mesh = trimesh.load(ctx.run.root / mesh_rel, force="mesh", process=False)
     surface = SurfaceSamples.from_mesh(mesh, cfg.surface_samples, np.random.default_rng(cfg.seed))
     reference = None

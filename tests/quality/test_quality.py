@@ -194,6 +194,18 @@ def test_stage_writes_the_report_deterministically(tmp_path, hand):
     assert json.loads((run / outputs.QUALITY_REPORT).read_text())["score"] == first["score"]
 
 
+def test_a_demo_without_an_object_mesh_is_recaptured_not_crashed(tmp_path, hand):
+    run = tmp_path / "run"
+    write_demo(run / outputs.DEMO, run / outputs.DEMO_HEADER, _demo(hand))  # names reconstruct_object/object.obj
+    raw = yaml.safe_load((CONF_DIR / "quality" / "default.yaml").read_text())
+    record = QUALITY(StageContext(sequence=tmp_path, run=RunLayout(run), params={"quality": raw}))
+    report = json.loads((run / outputs.QUALITY_REPORT).read_text())
+    assert record["decision"] == report["decision"] == "recapture"
+    assert report["primary_failure"] == "object_reconstruction"
+    from egoaero.metrics.quality import quality_metrics
+    assert quality_metrics(report) == {"decision": "recapture", "score": 0.0}
+
+
 def test_bad_config_is_one_clear_error():
     raw = yaml.safe_load((CONF_DIR / "quality" / "default.yaml").read_text())
     raw["score"]["accept_score"] = 0.1  # below repair_score
