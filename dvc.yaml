@@ -40,6 +40,7 @@ stages:
         - egoaero/hand
         - egoaero/geometry
         - egoaero/pipeline/hand.py
+        - egoaero/timeline.py
       params:
         - hand
       outs:
@@ -56,6 +57,7 @@ stages:
         - egoaero/geometry
         - egoaero/object/coarse.py
         - egoaero/pipeline/ego_motion.py
+        - egoaero/timeline.py
       params:
         - slam
       outs:
@@ -121,6 +123,7 @@ stages:
         - stages/contact_opt.py
         - egoaero/contact
         - egoaero/pipeline/contact_opt.py
+        - egoaero/timeline.py
       params:
         - contact
       outs:
@@ -139,6 +142,7 @@ stages:
         - egoaero/quality
         - egoaero/contact/gaps.py
         - egoaero/pipeline/quality.py
+        - egoaero/timeline.py
       params:
         - quality
       outs:

@@ -165,8 +165,6 @@ def main() -> None:
     ap.add_argument("--per-sequence", action="store_true", help="also print each sequence's row")
     args = ap.parse_args()
     params = compose(args.override)
-    if "contact" not in params:  # conf/config.yaml does not list the group yet: add it
-        params = compose(args.override)
     cfg = build_section(ContactConfig, params, "contact")
     tolerance = float(params["score"]["contact_tolerance"])
     hand = OpenHand()

@@ -80,10 +80,13 @@ def region_gaps(hand_vertices: np.ndarray, hand_valid: np.ndarray, object_poses:
     every = np.concatenate([r for r in regions if len(r)])
     bounds = np.cumsum([0] + [s for s in sizes if s])
     filled = [i for i, s in enumerate(sizes) if s]
-    for t in np.flatnonzero(hand_valid & object_valid):
-        d, _ = vertex_signed_distances(hand_vertices[t, every], object_poses[t], surface)
-        for k, i in enumerate(filled):
-            out[t, i] = contact_statistic(d[None, bounds[k]:bounds[k + 1]], fraction)[0]
+    frames = np.flatnonzero(hand_valid & object_valid)
+    if not len(frames):
+        return out
+    # One k-d tree query for every frame's region vertices.
+    d, _ = batched_signed_distances(np.asarray(hand_vertices[frames][:, every], float), object_poses[frames], surface)
+    for k, i in enumerate(filled):
+        out[frames, i] = contact_statistic(d[:, bounds[k]:bounds[k + 1]], fraction)
     return out
 
 

@@ -6,22 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from egoaero.contact.config import WindowConfig
-
-
-def segments(mask: np.ndarray) -> list[tuple[int, int]]:
-    """Maximal runs of True in a (T,) bool mask as (start, stop) frame pairs, stop exclusive."""
-    m = np.concatenate([[False], np.asarray(mask, bool), [False]])
-    edges = np.flatnonzero(np.diff(m.astype(np.int8)))
-    return [(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2])]
-
-
-def dilate(mask: np.ndarray, frames: int) -> np.ndarray:
-    """(T,) bool mask grown by `frames` on both sides of each run (the padded stage ranges)."""
-    mask = np.asarray(mask, bool)
-    out = mask.copy()
-    for a, b in segments(mask):
-        out[max(a - frames, 0):b + frames] = True
-    return out
+from egoaero.timeline import dilate, runs
 
 
 def active_window(hand_valid: np.ndarray, object_valid: np.ndarray, hand_object_distance: np.ndarray,
@@ -57,7 +42,7 @@ def boundary_taper(active: np.ndarray, frames: int) -> np.ndarray:
     ((k+1)/(frames+1) at the k-th frame from an end), 1 inside, 0 outside W. A segment shorter than 2*frames+1
     never reaches 1 (it is all transition)."""
     b = np.zeros(len(active))
-    for a, s in segments(active):
+    for a, s in runs(active):
         k = np.arange(s - a)
         b[a:s] = np.minimum(1.0, np.minimum(k + 1, s - a - k) / (frames + 1.0))
     return b
@@ -95,7 +80,7 @@ def smooth_on_segments(values: np.ndarray, active: np.ndarray, window: int, tape
     else:
         p = np.asarray(present, float)
         mask = np.broadcast_to(p.reshape(p.shape + (1,) * (values.ndim - p.ndim)), values.shape).reshape(T, -1)
-    for a, s in segments(active):
+    for a, s in runs(active):
         n = s - a
         m = np.pad(mask[a:s], ((h, h), (0, 0)))
         seg = np.pad(flat[a:s], ((h, h), (0, 0))) * m

@@ -14,6 +14,7 @@ import numpy as np
 
 from egoaero.geometry import so3
 from egoaero.geometry.align import kabsch
+from egoaero.timeline import gaps
 
 
 @dataclass(frozen=True)
@@ -25,13 +26,6 @@ class InterpolatedTrack:
     joints: np.ndarray
     valid: np.ndarray
     interpolated: np.ndarray
-
-
-def gaps(valid: np.ndarray) -> list[tuple[int, int]]:
-    """(a, b) of each run of invalid frames with valid frames a before and b after it (a < b - 1); runs at the
-    start or end of the sequence have no frame on one side and are not gaps."""
-    idx = np.flatnonzero(np.asarray(valid, dtype=bool))
-    return [(int(a), int(b)) for a, b in zip(idx[:-1], idx[1:]) if b - a > 1]
 
 
 def interpolate_gaps(vertices: np.ndarray, joints: np.ndarray, valid: np.ndarray, max_gap: int) -> InterpolatedTrack:

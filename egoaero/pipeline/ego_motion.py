@@ -22,7 +22,7 @@ from egoaero.pipeline import outputs
 from egoaero.pipeline.stage import Stage, StageContext
 from egoaero.slam.config import SlamConfig
 from egoaero.slam.ego_motion import EgoMotion, PoseSource, bridge_gaps
-from egoaero.slam.static_scene import scan, static_mask
+from egoaero.slam.static_scene import scan
 from egoaero.slam.table import fit_table
 
 
@@ -48,8 +48,7 @@ def estimate_ego_motion(seq: Sequence, cfg: SlamConfig, progress: Callable[[int,
         i = frame.index
         poses[i], source[i], inliers[i], points[i] = r.pose, r.source, r.inliers, r.points
         if i < cfg.table.frames and r.source != PoseSource.LOST:
-            keep = static_mask(frame.depth, cfg.scene, frame.hand_mask, frame.object_mask)
-            table_points.append(transform_points(r.pose, scan(frame.depth, seq.K, keep, cfg.scene.stride)))
+            table_points.append(transform_points(r.pose, r.scan))
             if object_centre is None and frame.object_mask is not None:
                 obj = scan(frame.depth, seq.K, frame.object_mask & (frame.depth > 0), 1)
                 if len(obj):

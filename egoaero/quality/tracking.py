@@ -13,7 +13,8 @@ import numpy as np
 from egoaero.geometry import so3
 from egoaero.object.result import TrackStatus
 from egoaero.quality.config import TrackingConfig
-from egoaero.quality.window import _runs, object_centroids
+from egoaero.timeline import runs
+from egoaero.quality.window import object_centroids
 
 
 @dataclass(frozen=True)
@@ -64,7 +65,7 @@ def tracking_failures(object_poses: np.ndarray, object_valid: np.ndarray, centro
         causes["lost"] = np.isin(status, [int(TrackStatus.LOST), int(TrackStatus.REJECTED)])
         interp = status == int(TrackStatus.INTERPOLATED)
         long_run = zeros.copy()
-        for start, stop in _runs(interp):
+        for start, stop in runs(interp):
             if stop - start > cfg.max_interpolated_frames:
                 long_run[start:stop] = True
         causes["long_interpolation"] = long_run

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from egoaero.timeline import dilate, runs
 from egoaero.geometry import so3
 from egoaero.quality.config import WindowConfig
 
@@ -11,19 +12,6 @@ from egoaero.quality.config import WindowConfig
 def object_centroids(object_poses: np.ndarray, centroid: np.ndarray) -> np.ndarray:
     """(T,3) the object's mesh centroid (3,) (object frame) in the table frame, NaN where a pose is NaN."""
     return np.einsum("tij,j->ti", object_poses[:, :3, :3], centroid) + object_poses[:, :3, 3]
-
-
-def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    """[start, stop) of each run of True."""
-    d = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
-    return list(zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1)))
-
-
-def dilate(mask: np.ndarray, frames: int) -> np.ndarray:
-    out = mask.copy()
-    for t in np.flatnonzero(mask):
-        out[max(t - frames, 0): t + frames + 1] = True
-    return out
 
 
 def object_motion(object_poses: np.ndarray, object_valid: np.ndarray, centroid: np.ndarray, fps: float,
@@ -50,7 +38,7 @@ def object_motion(object_poses: np.ndarray, object_valid: np.ndarray, centroid: 
         speed = np.linalg.norm(c[j] - c[i]) / dt
         ang = np.rad2deg(float(so3.geodesic_distance(object_poses[i, :3, :3], object_poses[j, :3, :3]))) / dt
         moving[t] = speed > cfg.min_speed or ang > cfg.min_angular_speed
-    for start, stop in _runs(moving):
+    for start, stop in runs(moving):
         if stop - start < cfg.min_motion_frames:
             moving[start:stop] = False
     return moving

@@ -19,6 +19,7 @@ from egoaero.slam.config import SlamConfig
 from egoaero.slam.kiss import KissOdometry
 from egoaero.slam.static_scene import scan, static_mask
 from egoaero.slam.visual import VisualOdometry
+from egoaero.timeline import gaps
 
 
 class PoseSource(IntEnum):
@@ -33,12 +34,18 @@ class PoseSource(IntEnum):
 @dataclass(frozen=True)
 class CameraPose:
     """pose: (4,4) camera-to-world (world = the first camera frame), metres; source: PoseSource;
-    inliers: visual RANSAC inliers (0 without a visual estimate); points: static scan size."""
+    inliers: visual RANSAC inliers (0 without a visual estimate); scan: (N,3) the static points registered,
+    camera frame, metres."""
 
     pose: np.ndarray
     source: PoseSource
     inliers: int
-    points: int
+    scan: np.ndarray
+
+    @property
+    def points(self) -> int:
+        """The static scan size N."""
+        return len(self.scan)
 
 
 class EgoMotion:
@@ -75,7 +82,7 @@ class EgoMotion:
             self.kiss.accept(points, np.eye(4))
             if self.visual is not None:
                 self.visual.set_keyframe(self.visual.features(rgb, depth, self.K, keep), np.eye(4))
-            return CameraPose(np.eye(4), PoseSource.FIRST, 0, len(points))
+            return CameraPose(np.eye(4), PoseSource.FIRST, 0, points)
         inliers = 0
         if self.visual is not None:
             features = self.visual.features(rgb, depth, self.K, keep)
@@ -86,13 +93,13 @@ class EgoMotion:
                 self.kiss.accept(points, estimate.pose)
                 if self.cfg.visual.keyframe_min_inliers <= inliers < self.cfg.visual.keyframe_inliers:
                     self.visual.set_keyframe(features, estimate.pose, trusted=self.visual.trusted)
-                return CameraPose(estimate.pose, PoseSource.VISUAL, inliers, len(points))
+                return CameraPose(estimate.pose, PoseSource.VISUAL, inliers, points)
         if len(points) < self.cfg.scene.min_points:
-            return CameraPose(self.kiss.last_pose, PoseSource.LOST, inliers, len(points))
+            return CameraPose(self.kiss.last_pose, PoseSource.LOST, inliers, points)
         guess = self.kiss.prediction()
         pose = self.kiss.register(points, guess, commit=False)
         if not self._plausible(pose):
-            return CameraPose(self.kiss.last_pose, PoseSource.LOST, inliers, len(points))
+            return CameraPose(self.kiss.last_pose, PoseSource.LOST, inliers, points)
         self.kiss.accept(points, pose)
         self.since_placed = 0
         if self.visual is not None:
@@ -102,7 +109,7 @@ class EgoMotion:
             if self.icp_run >= self.cfg.visual.relocalize_frames and len(features) >= self.cfg.visual.keyframe_inliers:
                 self.visual.set_keyframe(features, pose, trusted=False)
                 self.icp_run = 0
-        return CameraPose(pose, PoseSource.ICP, inliers, len(points))
+        return CameraPose(pose, PoseSource.ICP, inliers, points)
 
 
 def bridge_gaps(poses: np.ndarray, source: np.ndarray, max_icp_run: int) -> np.ndarray:
@@ -118,13 +125,14 @@ def bridge_gaps(poses: np.ndarray, source: np.ndarray, max_icp_run: int) -> np.n
         poses: (T,4,4) camera-to-world; source: (T,) PoseSource values. Returns a new (T,4,4) array.
     """
     out = poses.copy()
+
+    def bridge(a: int, b: int) -> None:
+        out[a + 1:b] = interpolate(poses[a], poses[b], (np.arange(a + 1, b) - a) / (b - a))
+
+    for a, b in gaps(source != PoseSource.LOST):  # LOST stretches between any two placed frames
+        bridge(a, b)
     anchor = (source == PoseSource.VISUAL) | (source == PoseSource.FIRST)
-    placed = np.flatnonzero(source != PoseSource.LOST)
-    for a, b in zip(placed[:-1], placed[1:]):  # LOST stretches between any two placed frames
-        if b - a > 1:
-            out[a + 1:b] = interpolate(poses[a], poses[b], (np.arange(a + 1, b) - a) / (b - a))
-    anchors = np.flatnonzero(anchor)
-    for a, b in zip(anchors[:-1], anchors[1:]):  # short ICP(+LOST) stretches between visual anchors
-        if 1 < b - a and (source[a + 1:b] == PoseSource.ICP).sum() <= max_icp_run:
-            out[a + 1:b] = interpolate(poses[a], poses[b], (np.arange(a + 1, b) - a) / (b - a))
+    for a, b in gaps(anchor):  # short ICP(+LOST) stretches between visual anchors
+        if (source[a + 1:b] == PoseSource.ICP).sum() <= max_icp_run:
+            bridge(a, b)
     return out

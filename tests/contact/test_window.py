@@ -1,15 +1,15 @@
 import numpy as np
 
 from egoaero.contact.config import WindowConfig
-from egoaero.contact.window import (active_window, boundary_taper, dilate, segments, smooth_on_segments,
-                                    triangular_kernel)
+from egoaero.contact.window import active_window, boundary_taper, smooth_on_segments, triangular_kernel
+from egoaero.timeline import dilate, runs
 
 
 def test_segments_and_dilate():
     m = np.array([0, 1, 1, 0, 0, 1, 0, 0], bool)
-    assert segments(m) == [(1, 3), (5, 6)]
+    assert runs(m) == [(1, 3), (5, 6)]
     assert dilate(m, 1).tolist() == [1, 1, 1, 1, 1, 1, 1, 0]
-    assert segments(np.zeros(3, bool)) == []
+    assert runs(np.zeros(3, bool)) == []
 
 
 def test_active_window_needs_validity_distance_ranges_and_the_padded_prior():

@@ -4,7 +4,8 @@ import pytest
 from egoaero.geometry import so3
 from egoaero.hand.config import FitConfig
 from egoaero.hand.fit import estimate_scale, fit_open_hand
-from egoaero.hand.interpolate import gaps, interpolate_gaps
+from egoaero.hand.interpolate import interpolate_gaps
+from egoaero.timeline import gaps
 from egoaero.hand.model import HandShape, OpenHand
 from egoaero.hand.skinned_regions import regions_from_skinning
 
