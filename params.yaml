@@ -339,6 +339,10 @@ contact:
   penetration_epsilon: 0.002
   max_pushback: 0.008
   pushback_radius: 0.02
+  rollback_iterations: 2
+  finger_rollback: true
+  finger_rollback_iterations: 3
+  rollback_alpha_max: 0.5
 quality:
   projection:
     delta_max: 0.025

@@ -12,7 +12,8 @@ pipeline run per sequence. Cases:
                 fixed index opposing finger would be wrong, the dynamic selection must pick another
 The stage prior is the scripted phases grasp | manipulate | release (the paper's grasp/move/place), padded as
 configured; --no-prior runs on the hand-object distance alone. Per case: the metrics contract's contact block
-(mean ratios, max penetration and wrist shift over the set), the penetration beyond the light-contact allowance,
+(mean ratios, max penetration and wrist shift over the set), the penetration beyond the light-contact allowance
+(over every frame, and over the active window alone: frames outside it are returned unchanged by design),
 the largest local finger displacement, the palm's deviation from a rigid translation, the object-pose change and
 the optimization time per active frame.
 
@@ -131,6 +132,9 @@ def run_case(demo: dict, regions: ContactRegions, surface: SurfaceSamples, cfg: 
         "penetration_mm_max_before": 1000 * float(np.nanmax(r["penetration_before"])),
         "penetration_mm_beyond_allowance_max_after": 1000 * max(
             0.0, float(np.nanmax(pen)) - cfg.penetration_epsilon) if np.isfinite(pen).any() else 0.0,
+        # The window is what the optimization answers for; frames outside it are returned unchanged by design.
+        "penetration_mm_beyond_allowance_max_after_window": 1000 * max(
+            0.0, float(np.nanmax(pen[act])) - cfg.penetration_epsilon) if np.isfinite(pen[act]).any() else 0.0,
         "finger_offset_mm_max": 1000 * float(np.nanmax(local[act])) if act.any() else 0.0,
         "palm_nonrigid_mm_max": 1000 * float(np.nanmax(local[act][:, palm])) if act.any() else 0.0,
         "object_pose_change_max": float(np.nanmax(np.abs(demo["obj"] - obj_before))),
@@ -150,6 +154,7 @@ def summarise(rows: list[dict]) -> dict:
         out[key] = round(float(np.mean(v)), 4) if v else None
         out[key.replace("ratio", "ratio_min")] = round(float(np.min(v)), 4) if v else None
     for key in ("penetration_mm_max_before", "penetration_mm_max_after", "penetration_mm_beyond_allowance_max_after",
+                "penetration_mm_beyond_allowance_max_after_window",
                 "wrist_shift_mm_max", "finger_offset_mm_max", "palm_nonrigid_mm_max", "object_pose_change_max"):
         out[key] = round(float(np.max(values(key))), 4)
     out["ms_per_active_frame"] = round(float(np.mean(values("ms_per_active_frame"))), 3)

@@ -24,3 +24,10 @@ taper_frames: 6             # frames of boundary transition at each end of an ac
 penetration_epsilon: 0.002  # light penetration allowed; points deeper than this are pushed back
 max_pushback: 0.008         # r_max, penetration push-back bound (paper: 8 mm)
 pushback_radius: 0.02       # only hand points within this of the object surface are checked for penetration
+rollback_iterations: 2      # the whole-hand push-back is re-measured on the pushed hand and applied again (total
+                            # <= r_max): one mean-depth push leaves the deepest points inside
+finger_rollback: true       # then push each penetrating finger out locally (alpha-weighted, inside the 15 mm local
+                            # bound): articulation error sinks single fingers a whole-hand push cannot free
+finger_rollback_iterations: 3   # rounds of that per-finger push
+rollback_alpha_max: 0.5     # with finger_rollback, the whole-hand push is measured on the points local offsets
+                            # cannot move: the palm and finger vertices with chain weight below this

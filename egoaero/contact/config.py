@@ -3,7 +3,8 @@
 Defaults are the paper's (appendix "Details of Adaptive Contact Optimization") where it gives them: contact gap
 0.5 mm, thenar gap 1.8 mm, whole-hand translation <= 34 mm, local finger displacement <= 15 mm, penetration
 push-back <= 8 mm, whole-hand rotation <= 0 deg (off), smoothing window 9, boundary transition 6 frames. The rest
-(window distance, region weights, the light-penetration allowance epsilon, sample count) are this project's.
+(window distance, region weights, the light-penetration allowance epsilon, sample count, rollback iterations,
+per-finger rollback) are this project's.
 conf/ is where defaults live; the dataclass defaults mirror it for library users.
 """
 
@@ -54,10 +55,15 @@ class ContactConfig:
     penetration_epsilon: float = 0.002    # epsilon: light penetration allowed; deeper points are pushed back
     max_pushback: float = 0.008           # r_max, the penetration push-back bound
     pushback_radius: float = 0.02         # hand points farther than this from the surface are not checked
+    rollback_iterations: int = 2          # the whole-hand push-back is re-measured and applied again (total <= r_max)
+    finger_rollback: bool = True          # then push penetrating fingers out locally (egoaero.contact.rollback)
+    finger_rollback_iterations: int = 3   # rounds of the per-finger push-back
+    rollback_alpha_max: float = 0.5       # with finger_rollback, the whole-hand push sees only points with alpha below
 
     def __post_init__(self) -> None:
-        if self.finger_iterations < 1:
-            raise ValueError(f"contact.finger_iterations must be >= 1, got {self.finger_iterations}")
+        for name in ("finger_iterations", "rollback_iterations", "finger_rollback_iterations"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"contact.{name} must be >= 1, got {getattr(self, name)}")
         positive = ("max_translation", "max_finger_offset", "max_pushback", "pushback_radius", "thenar_max_distance")
         for name in positive:
             if not getattr(self, name) > 0:
@@ -65,6 +71,8 @@ class ContactConfig:
         for name in ("contact_gap", "thenar_gap", "penetration_epsilon"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be >= 0 metres, got {getattr(self, name)}")
+        if not 0 < self.rollback_alpha_max <= 1:
+            raise ValueError(f"rollback_alpha_max must be in (0, 1], got {self.rollback_alpha_max}")
         if not 0 < self.contact_fraction <= 1:
             raise ValueError(f"contact_fraction must be in (0, 1], got {self.contact_fraction}")
         if self.surface_samples < 100:

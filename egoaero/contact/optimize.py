@@ -28,17 +28,12 @@ import numpy as np
 
 from egoaero.contact.config import ContactConfig
 from egoaero.contact.gaps import batched_signed_distances, contact_count
+from egoaero.contact.rollback import clip_norm, finger_rollback, global_rollback
 from egoaero.contact.regions import THUMB, ContactRegions, joint_chain_weights, joint_fingers, select_opposing
 from egoaero.contact.window import active_window, boundary_taper, smooth_on_segments
 from egoaero.geometry.surface import SurfaceSamples
 
 REGION_NAMES = ("thumb", "opposing", "thenar")
-
-
-def clip_norm(v: np.ndarray, bound: float) -> np.ndarray:
-    """(...,3) vectors scaled down to norm <= bound (direction kept)."""
-    n = np.linalg.norm(v, axis=-1, keepdims=True)
-    return v * np.minimum(1.0, bound / np.maximum(n, 1e-12))
 
 
 @dataclass(frozen=True)
@@ -200,20 +195,6 @@ def finger_offsets(verts: np.ndarray, poses: np.ndarray, measure: _Measure, oppo
     return clip_norm(out, cfg.max_finger_offset)
 
 
-def penetration_pushback(s: np.ndarray, n: np.ndarray, cfg: ContactConfig) -> np.ndarray:
-    """r_t (F,3) = clip(1/|P| sum_{x in P} depth(x) n(pi(x)), r_max), P = {x | s(x) < -epsilon},
-    depth = ReLU(-epsilon - s); 0 where nothing penetrates deeper than epsilon.
-
-    Args:
-        s, n: (F,M) signed distances (+inf for unresolved points) and (F,M,3) normals, table frame.
-    """
-    inside = s < -cfg.penetration_epsilon
-    depth = np.where(inside, -cfg.penetration_epsilon - s, 0.0)
-    count = inside.sum(axis=1, keepdims=True)
-    r = np.divide((depth[..., None] * n).sum(axis=1), count, out=np.zeros((len(s), 3)), where=count > 0)
-    return clip_norm(r, cfg.max_pushback)
-
-
 def optimize_contacts(hand_vertices: np.ndarray, hand_joints: np.ndarray, hand_valid: np.ndarray,
                       object_poses: np.ndarray, object_valid: np.ndarray, regions: ContactRegions,
                       surface: SurfaceSamples, cfg: ContactConfig, stage_prior: np.ndarray | None = None
@@ -234,7 +215,8 @@ def optimize_contacts(hand_vertices: np.ndarray, hand_joints: np.ndarray, hand_v
         thenar; grasp (T,) bool (active frames past the boundary transition); active (T,) bool W;
         taper (T,) b_t; opposing_finger (T,) int 1..4 (0 without a pose); penetration_before/_after (T,) deepest
         ReLU(-s) of any hand vertex; wrist_before/_after (T,3); translation_raw (T,3) Delta^global (clipped,
-        before smoothing); translation (T,3) Delta~; finger_offsets (T,5,3) delta~ per finger; pushback (T,3) r;
+        before smoothing); translation (T,3) Delta~; finger_offsets (T,5,3) delta~ per finger (the contact offsets);
+        finger_rollback (T,5,3) the per-finger penetration push-back (egoaero.contact.rollback); pushback (T,3) r;
         all corrections 0 outside W.
     """
     verts_in = np.asarray(hand_vertices)
@@ -270,6 +252,7 @@ def optimize_contacts(hand_vertices: np.ndarray, hand_joints: np.ndarray, hand_v
     translation = np.zeros((T, 3))
     offsets = np.zeros((T, 5, 3))
     pushback = np.zeros((T, 3))
+    rollback = np.zeros((T, 5, 3))
     t0 = time.perf_counter()
     act = np.flatnonzero(active)
     if cfg.enabled and len(act):
@@ -292,15 +275,22 @@ def optimize_contacts(hand_vertices: np.ndarray, hand_joints: np.ndarray, hand_v
         present[act, THUMB] = True
         present[act, opp] = True
         offsets = smooth_on_segments(raw_offsets, active, cfg.smoothing_window, taper, present)
-        v2 = v1 + v_alpha[None, :, None] * offsets[act][:, vf]
-        jf = joint_fingers()
-        j_alpha = joint_chain_weights(joints_in[act]) * (jf >= 0)
-        j2 = joints_in[act] + translation[act][:, None] + j_alpha[..., None] * offsets[act][:, np.clip(jf, 0, 4)]
-        s2, n2 = batched_signed_distances(v2, poses[act], surface, cfg.pushback_radius)
-        r = penetration_pushback(s2, n2, cfg)
+        local = offsets[act]
+        v2 = v1 + v_alpha[None, :, None] * local[:, vf]
+        # The whole-hand push first, from the points local offsets cannot move (palm, finger bases); then each
+        # finger's own push from where the hand now is (egoaero.contact.rollback).
+        rigid = v_alpha < cfg.rollback_alpha_max if cfg.finger_rollback else np.ones(len(v_alpha), bool)
+        r = global_rollback(v2[:, rigid], poses[act], surface, cfg)
         # The whole-hand bound holds for the final geometry: translation plus push-back together stay <= Delta_max.
         r = clip_norm(translation[act] + r, cfg.max_translation) - translation[act]
         pushback[act] = r
+        if cfg.finger_rollback:
+            rollback[act] = finger_rollback(v2 + r[:, None], poses[act], surface, regions.finger, v_alpha, local, cfg)
+            local = local + rollback[act]
+            v2 = v1 + v_alpha[None, :, None] * local[:, vf]
+        jf = joint_fingers()
+        j_alpha = joint_chain_weights(joints_in[act]) * (jf >= 0)
+        j2 = joints_in[act] + translation[act][:, None] + j_alpha[..., None] * local[:, np.clip(jf, 0, 4)]
         verts[act] = (v2 + r[:, None]).astype(verts_in.dtype)
         joints[act] = j2 + r[:, None]
     seconds = time.perf_counter() - t0
@@ -335,6 +325,6 @@ def optimize_contacts(hand_vertices: np.ndarray, hand_joints: np.ndarray, hand_v
         "penetration_before": pen_before, "penetration_after": pen_after,
         "wrist_before": joints_in[:, 0].copy(), "wrist_after": joints[:, 0].copy(),
         "translation_raw": translation_raw, "translation": translation, "finger_offsets": offsets,
-        "pushback": pushback,
+        "pushback": pushback, "finger_rollback": rollback,
     }
     return ContactResult(hand_vertices=verts, hand_joints=joints, report=report, optimize_seconds=seconds)

@@ -47,7 +47,7 @@ def _unchanged_report(demo: Demo) -> dict[str, np.ndarray]:
             "taper": np.zeros(T), "opposing_finger": np.zeros(T, np.int64), "penetration_before": np.full(T, np.nan),
             "penetration_after": np.full(T, np.nan), "wrist_before": wrist, "wrist_after": wrist.copy(),
             "translation_raw": zeros3, "translation": zeros3.copy(), "finger_offsets": np.zeros((T, 5, 3)),
-            "pushback": zeros3.copy()}
+            "pushback": zeros3.copy(), "finger_rollback": np.zeros((T, 5, 3))}
 
 
 def _why_not(ctx: StageContext, demo: Demo, regions: ContactRegions) -> str | None:

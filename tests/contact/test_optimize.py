@@ -5,7 +5,8 @@ import pytest
 
 from egoaero.config import ConfigError, build
 from egoaero.contact.config import ContactConfig, WindowConfig
-from egoaero.contact.optimize import clip_norm, optimize_contacts, penetration_pushback
+from egoaero.contact.optimize import optimize_contacts
+from egoaero.contact.rollback import clip_norm, penetration_pushback
 from egoaero.contact.regions import joint_chain_weights, joint_fingers, select_opposing
 import _contact_scene as _scene
 
