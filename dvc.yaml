@@ -147,6 +147,19 @@ stages:
         - quality
       outs:
         - runs/${key}/quality
+  retarget:
+    foreach: ${sequences}
+    do:
+      cmd: python stages/retarget.py ${item.path} runs/${key}
+      deps:
+        - runs/${key}/contact_opt
+        - stages/retarget.py
+        - egoaero/robot
+        - egoaero/pipeline/retarget.py
+      params:
+        - robot
+      outs:
+        - runs/${key}/retarget
   score:
     foreach: ${sequences}
     do:
@@ -161,6 +174,7 @@ stages:
         - runs/${key}/assemble
         - runs/${key}/contact_opt
         - runs/${key}/quality
+        - runs/${key}/retarget
         - stages/score.py
         - egoaero/pipeline/score.py
         - egoaero/metrics

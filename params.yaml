@@ -394,6 +394,16 @@ quality:
   surface_samples: 20000
   seed: 0
   plots: true
+robot:
+  hand: auto
+  retarget:
+    tip_weight: 1.0
+    keypoint_weight: 0.5
+    temporal_weight: 0.02
+    damping: 0.0001
+    iterations: 25
+    smoothing_window: 5
+    limit_tolerance: 0.001
 score:
   auc_max_distance: 0.1
   mesh_samples: 20000

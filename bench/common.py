@@ -39,6 +39,11 @@ def sequence(data: Path, name: str, motion: str, hard: bool, seed: int, frames: 
     return path
 
 
+def to_world(camera_poses: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """(T,N,3) camera-frame points of each frame in the world frame, given camera-to-world poses (T,4,4)."""
+    return np.einsum("tij,tvj->tvi", camera_poses[:, :3, :3], x) + camera_poses[:, None, :3, 3]
+
+
 def mean(rows: list[dict], key: str) -> float | None:
     """The mean of rows[i][key] over the rows that have it (None when none does)."""
     values = [r[key] for r in rows if r.get(key) is not None]

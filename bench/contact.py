@@ -32,7 +32,7 @@ import numpy as np
 import trimesh
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import DEFAULT_SET, add_set_arguments, sequence  # noqa: E402
+from common import DEFAULT_SET, add_set_arguments, sequence, to_world  # noqa: E402
 
 from egoaero.config import build_section, compose  # noqa: E402
 from egoaero.contact.config import ContactConfig  # noqa: E402
@@ -46,10 +46,6 @@ from egoaero.pipeline.outputs import CONTACT_REPORT_KEYS  # noqa: E402
 CASES = ("gt", "estimator", "corrected", "floating", "penetration", "wrong_finger")
 PRIOR_PHASES = (1, 2, 3)  # egoaero.synth.motions.PHASE_NAMES: grasp, manipulate, release
 INDEX = 1
-
-
-def _to_world(cam: np.ndarray, x: np.ndarray) -> np.ndarray:
-    return np.einsum("tij,tvj->tvi", cam[:, :3, :3], x) + cam[:, None, :3, 3]
 
 
 def _away(verts: np.ndarray, object_poses: np.ndarray, centroid: np.ndarray) -> np.ndarray:
@@ -80,17 +76,17 @@ def build_case(seq: Path, case: str, regions: ContactRegions, rng: np.random.Gen
     if case == "estimator":
         est = np.load(seq / "hand" / "estimates.npz")
         valid = est["valid"].astype(bool)
-        verts, joints = _to_world(cam, est["vertices"]), _to_world(cam, est["joints"])
+        verts, joints = to_world(cam, est["vertices"]), to_world(cam, est["joints"])
         verts[~valid], joints[~valid] = np.nan, np.nan
     elif case == "corrected":
         hand = _corrected_hand(seq)
         valid = np.load(hand / "valid.npy")
-        verts = _to_world(cam, np.load(hand / "vertices.npy").astype(float))
-        joints = _to_world(cam, np.load(hand / "joints.npy"))
+        verts = to_world(cam, np.load(hand / "vertices.npy").astype(float))
+        joints = to_world(cam, np.load(hand / "joints.npy"))
     else:
         valid = np.ones(T, bool)
-        verts = _to_world(cam, np.load(gt / "hand_vertices.npy").astype(float))
-        joints = _to_world(cam, np.load(gt / "hand_joints.npy"))
+        verts = to_world(cam, np.load(gt / "hand_vertices.npy").astype(float))
+        joints = to_world(cam, np.load(gt / "hand_joints.npy"))
     away = _away(verts, obj, centroid)
     shift = np.zeros((T, 3))
     if case == "floating":

@@ -11,5 +11,6 @@ defaults:
   - assemble: default
   - contact: default
   - quality: default
+  - robot: default
   - score: default
   - _self_

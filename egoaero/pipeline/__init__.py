@@ -15,11 +15,13 @@ from egoaero.pipeline.ego_motion import EGO_MOTION
 from egoaero.pipeline.hand import HAND
 from egoaero.pipeline.ingest import INGEST
 from egoaero.pipeline.quality import QUALITY
+from egoaero.pipeline.retarget import RETARGET
 from egoaero.pipeline.stage import Stage, StageContext
 from egoaero.pipeline.reconstruct_object import RECONSTRUCT_OBJECT
 from egoaero.pipeline.track_object import TRACK_OBJECT
 
-STAGES: tuple[Stage, ...] = (INGEST, HAND, EGO_MOTION, TRACK_OBJECT, RECONSTRUCT_OBJECT, ASSEMBLE, CONTACT_OPT, QUALITY)
+STAGES: tuple[Stage, ...] = (INGEST, HAND, EGO_MOTION, TRACK_OBJECT, RECONSTRUCT_OBJECT, ASSEMBLE, CONTACT_OPT, QUALITY,
+                             RETARGET)
 STAGE_NAMES: tuple[str, ...] = tuple(s.name for s in STAGES)
 
 

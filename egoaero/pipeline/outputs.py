@@ -83,6 +83,11 @@ QUALITY_SUMMARY_PLOT = "quality/summary.png"
 #   robot_tips (T,5,3), human_tips (T,5,3) thumb..little; robot_keypoints (T,K,3), human_keypoints (T,K,3);
 #   optional valid (T,) bool, the frames to score (frames with a non-finite position are skipped either way)
 RETARGET_REPORT = "retarget/retarget_report.npz"
+# retarget: the robot reference trajectory (npz: qpos (T,D) radians/metres in URDF order, joint_names (D,),
+# root_qpos (T,6), finger_qpos (T,6), finger_joints (6,), base_poses (T,4,4) table frame, valid (T,),
+# in_range (T,5)) and its JSON header (robot hand, URDF, agent, hand-to-robot offset, settings)
+RETARGET_REFERENCE = "retarget/reference.npz"
+RETARGET_HEADER = "retarget/retarget.json"
 RETARGET_REPORT_KEYS = ("robot_tips", "human_tips", "robot_keypoints", "human_keypoints")
 # evaluate: the policy block (JSON)
 POLICY_METRICS = "evaluate/policy_metrics.json"

@@ -71,6 +71,10 @@ def test_run_and_eval_write_the_metrics_json(sequence, tmp_path):
     first = int(np.flatnonzero(demo.object_valid)[0])
     np.testing.assert_allclose(demo.object_poses[first, :2, 3], 0.0, atol=5e-3)  # up to the light smoothing
     assert 0.0 < demo.object_poses[first, 2, 3] < 0.12  # the can's frame origin is above the table, near it
+    # retarget: an Inspire-hand reference for every frame, scored by the retarget block
+    ref = np.load(run / "retarget" / "reference.npz")
+    assert ref["qpos"].shape == (30, 14) and np.isfinite(ref["qpos"]).all() and ref["root_qpos"].shape == (30, 6)
+    assert 0 < metrics["retarget"]["tip_err_mm_median"] < 40
 
 
 def test_a_depth_only_recording_runs_through_ego_motion(sequence, tmp_path):

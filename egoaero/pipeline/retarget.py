@@ -1,0 +1,76 @@
+"""Stage `retarget`: the contact-optimized human hand to the robot hand (egoaero.robot.retarget).
+
+Input: contact_opt/demo.npz + demo.json (the table-frame demo; with contact.enabled=false it is the assembled demo
+unchanged). Outputs (egoaero.pipeline.outputs): RETARGET_REFERENCE, the robot reference trajectory (driven joint
+positions in URDF order and their names, the root and finger joints apart, the base-link poses, valid and
+in-range flags); RETARGET_REPORT, robot and human fingertips and keypoints row by row (the metrics contract's
+retarget block); RETARGET_HEADER, the robot hand, its URDF and ManiSkill agent, the hand-to-robot offset and the
+solver settings.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from egoaero.config import build_section
+from egoaero.io import SequenceError, atomic_save_npz, atomic_write_json
+from egoaero.io.demo import read_demo
+from egoaero.pipeline import outputs
+from egoaero.pipeline.stage import Stage, StageContext
+from egoaero.robot.config import RobotConfig
+from egoaero.robot.hand import robot_hand
+from egoaero.robot.retarget import hand_offset, retarget
+
+
+def robot_config(params: dict[str, Any]) -> RobotConfig:
+    """The `robot` section of params as a RobotConfig (every key required, types checked)."""
+    return build_section(RobotConfig, params, "robot")
+
+
+def _retarget(ctx: StageContext) -> dict[str, Any]:
+    cfg = robot_config(ctx.params)
+    src = ctx.run.root / outputs.CONTACT_DEMO
+    if not src.is_file():
+        raise SequenceError(src, "missing: retarget needs the contact_opt stage's demo (run it first)")
+    demo = read_demo(src, ctx.run.root / outputs.CONTACT_DEMO_HEADER)
+    side = str(demo.header.get("hand", "right"))
+    spec = robot_hand(f"inspire_{side}" if cfg.hand == "auto" else cfg.hand)
+    if not demo.hand_valid.any():
+        raise SequenceError(src, "the demo has no frame with a valid hand: nothing to retarget")
+    res = retarget(demo.hand_joints, demo.hand_valid, spec, cfg.retarget)
+    names = list(res.joint_names)
+    root = [names.index(n) for n in spec.root_joints]
+    fingers = [names.index(n) for n in spec.finger_joints]
+    atomic_save_npz(ctx.output(outputs.RETARGET_REFERENCE), qpos=res.qpos, joint_names=np.array(names),
+                    root_qpos=res.qpos[:, root], finger_qpos=res.qpos[:, fingers],
+                    finger_joints=np.array(spec.finger_joints), base_poses=res.base_poses, valid=res.valid,
+                    in_range=res.in_range)
+    atomic_save_npz(ctx.output(outputs.RETARGET_REPORT), robot_tips=res.robot_tips, human_tips=res.human_tips,
+                    robot_keypoints=res.robot_keypoints, human_keypoints=res.human_keypoints, valid=res.valid,
+                    in_range=res.in_range)
+    palm_to_base, _ = hand_offset(spec)
+    tip = res.tip_errors()
+    in_range_tip = tip[res.in_range]
+    header = {
+        "robot_hand": spec.name, "agent_uid": spec.agent_uid, "urdf": str(spec.urdf), "fps": demo.header.get("fps"),
+        "frames": len(res.qpos), "frame": "table", "joint_names": names, "root_joints": list(spec.root_joints),
+        "wrist_joints_held_at_zero": list(spec.wrist_joints), "finger_joints": list(spec.finger_joints),
+        "keypoints": {"robot": list(spec.tip_links) + list(spec.keypoint_links),
+                      "human_mano_joints": [4, 8, 12, 16, 20] + list(spec.keypoint_human)},
+        # the fixed hand-to-robot offset: the robot base link in the palm frame placed on the human's
+        "palm_to_base": palm_to_base.tolist(),
+        "settings": {k: getattr(cfg.retarget, k) for k in cfg.retarget.__dataclass_fields__},
+        "source": outputs.CONTACT_DEMO,
+    }
+    atomic_write_json(ctx.output(outputs.RETARGET_HEADER), header)
+    return {"frames": len(res.qpos), "robot_hand": spec.name, "valid_frames": int(res.valid.sum()),
+            "solve_seconds": round(res.seconds, 4),
+            "tip_err_mm_median": round(1000 * float(np.nanmedian(tip)), 3),
+            "tip_err_mm_median_in_range": round(1000 * float(np.nanmedian(in_range_tip)), 3)
+            if np.isfinite(in_range_tip).any() else None,
+            "in_range_share": round(float(res.in_range[res.valid].mean()), 4)}
+
+
+RETARGET = Stage("retarget", _retarget)

@@ -1,0 +1,111 @@
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from egoaero.geometry.se3 import inverse
+from egoaero.hand.model import OpenHand
+from egoaero.robot.config import RetargetConfig
+from egoaero.robot.hand import FINGERTIP_HUMAN, PALM_HUMAN, palm_frames, robot_hand
+from egoaero.robot.retarget import hand_offset, retarget, root_joint_values
+
+EXACT = RetargetConfig(temporal_weight=0.0, smoothing_window=1)
+
+
+def _robot_as_human(spec, q: np.ndarray) -> np.ndarray:
+    """(T,21,3) joints placed at the robot's own keypoints for configurations q (T,D)."""
+    links = list(spec.palm_links) + list(spec.tip_links) + list(spec.keypoint_links)
+    p = spec.tree.forward(q, links)[:, :, :3, 3]
+    joints = np.repeat(p[:, :1], 21, axis=1)
+    joints[:, list(PALM_HUMAN)] = p[:, :5]
+    joints[:, list(FINGERTIP_HUMAN)] = p[:, 5:10]
+    joints[:, list(spec.keypoint_human)] = p[:, 10:]
+    return joints
+
+
+def _random_q(spec, T, rng):
+    tree = spec.tree
+    q = np.zeros((T, len(tree.driven)))
+    root = [tree.driven.index(n) for n in spec.root_joints]
+    q[:, root[:3]] = rng.uniform(-0.2, 0.2, (T, 3))
+    q[:, root[3:]] = rng.uniform(-1.0, 1.0, (T, 3))
+    fi = [tree.driven.index(n) for n in spec.finger_joints]
+    q[:, fi] = rng.uniform(tree.lower[fi], tree.upper[fi], (T, len(fi)))
+    return q, fi
+
+
+@pytest.mark.parametrize("name", ["inspire_right", "inspire_left"])
+def test_robot_reachable_hands_are_recovered_exactly(name):
+    spec = robot_hand(name)
+    q, fi = _random_q(spec, 20, np.random.default_rng(1))
+    res = retarget(_robot_as_human(spec, q), np.ones(20, bool), spec, EXACT)
+    np.testing.assert_allclose(res.qpos[:, fi], q[:, fi], atol=1e-6)
+    assert np.nanmax(res.tip_errors()) < 1e-6 and res.in_range.all()
+    # the root joints put the base link where the palm frame says, through the URDF's own chain
+    base = spec.tree.forward(res.qpos, [spec.base_link])[:, 0]
+    np.testing.assert_allclose(base, res.base_poses, atol=1e-9)
+
+
+def test_limits_hold_and_out_of_range_fingers_are_flagged():
+    spec = robot_hand("inspire_right")
+    q, fi = _random_q(spec, 10, np.random.default_rng(2))
+    q[:, fi[2]] = -0.05  # the index nearly straight
+    joints = _robot_as_human(spec, q)
+    # the human index tip 5 cm beyond the robot's reach along the finger: MCP held at its open limit
+    palm = palm_frames(joints[:, 0], joints[:, [5, 9, 13, 17]])
+    joints[:, 8] += 0.05 * palm[:, :3, 0]
+    res = retarget(joints, np.ones(10, bool), spec, EXACT)
+    tree = spec.tree
+    assert (res.qpos[:, fi] >= tree.lower[fi] - 1e-12).all() and (res.qpos[:, fi] <= tree.upper[fi] + 1e-12).all()
+    assert not res.in_range[:, 1].all() and res.in_range[:, 4].all()
+
+
+def test_invalid_frames_hold_the_nearest_valid_frame_and_are_flagged():
+    spec = robot_hand("inspire_right")
+    hand = OpenHand()
+    T = 12
+    pose = np.tile(np.eye(4), (T, 1, 1))
+    pose[:, 0, 3] = np.linspace(0, 0.1, T)
+    joints = hand.forward(pose, np.zeros((T, 16, 3))).joints
+    valid = np.ones(T, bool)
+    valid[4:6] = False
+    joints[4:6] = np.nan
+    res = retarget(joints, valid, spec, RetargetConfig())
+    assert np.isfinite(res.qpos).all() and not res.valid[4:6].any() and np.isnan(res.tip_errors()[4:6]).all()
+    np.testing.assert_allclose(res.qpos[4], res.qpos[3], atol=1e-2)
+
+
+def test_root_joint_values_unwrap_and_invert_the_floating_chain():
+    spec = robot_hand("inspire_right")
+    tree = spec.tree
+    T = 40
+    q = np.zeros((T, len(tree.driven)))
+    root = [tree.driven.index(n) for n in spec.root_joints]
+    q[:, root[5]] = np.linspace(0, 3 * np.pi, T)  # more than one turn about z
+    q[:, root[3]] = 0.3
+    _, root_to_base = hand_offset(spec)
+    base = tree.forward(q, [spec.base_link])[:, 0]
+    values = root_joint_values(base @ inverse(root_to_base))
+    assert np.abs(np.diff(values[:, 3:], axis=0)).max() < 0.5  # no 2 pi jumps
+    q2 = q.copy()
+    q2[:, root] = values
+    np.testing.assert_allclose(tree.forward(q2, [spec.base_link])[:, 0], base, atol=1e-9)
+
+
+def test_bad_settings_and_no_hand_fail_clearly():
+    with pytest.raises(ValueError, match="smoothing_window"):
+        RetargetConfig(smoothing_window=4)
+    with pytest.raises(ValueError, match="robot.hand"):
+        robot_hand("allegro")
+    spec = robot_hand("inspire_right")
+    with pytest.raises(ValueError, match="no frame has a valid hand"):
+        retarget(np.full((3, 21, 3), np.nan), np.zeros(3, bool), spec, RetargetConfig())
+
+
+def test_deterministic():
+    spec = robot_hand("inspire_right")
+    q, _ = _random_q(spec, 8, np.random.default_rng(3))
+    joints = _robot_as_human(spec, q) + np.random.default_rng(4).normal(0, 0.005, (8, 21, 3))
+    a = retarget(joints, np.ones(8, bool), spec, RetargetConfig())
+    b = retarget(joints, np.ones(8, bool), spec, replace(RetargetConfig()))
+    assert np.array_equal(a.qpos, b.qpos) and np.array_equal(a.robot_keypoints, b.robot_keypoints)
