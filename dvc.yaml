@@ -160,6 +160,37 @@ stages:
         - robot
       outs:
         - runs/${key}/retarget
+  build_task:
+    foreach: ${sequences}
+    do:
+      cmd: python stages/build_task.py ${item.path} runs/${key}
+      deps:
+        - runs/${key}/contact_opt
+        - runs/${key}/retarget
+        - runs/${key}/reconstruct_object
+        - stages/build_task.py
+        - egoaero/robot
+        - egoaero/pipeline/build_task.py
+      params:
+        - robot
+      outs:
+        - runs/${key}/build_task
+  evaluate:
+    foreach: ${sequences}
+    do:
+      cmd: python stages/evaluate.py ${item.path} runs/${key}
+      deps:
+        - runs/${key}/build_task
+        - stages/evaluate.py
+        - egoaero/robot
+        - egoaero/pipeline/evaluate.py
+        - egoaero/metrics/policy.py
+      params:
+        - robot
+        - policy
+        - score.policy
+      outs:
+        - runs/${key}/evaluate
   score:
     foreach: ${sequences}
     do:
@@ -175,6 +206,7 @@ stages:
         - runs/${key}/contact_opt
         - runs/${key}/quality
         - runs/${key}/retarget
+        - runs/${key}/evaluate
         - stages/score.py
         - egoaero/pipeline/score.py
         - egoaero/metrics

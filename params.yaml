@@ -404,6 +404,55 @@ robot:
     iterations: 25
     smoothing_window: 5
     limit_tolerance: 0.001
+  object:
+    density: 400.0
+    static_friction: 1.0
+    dynamic_friction: 0.8
+    restitution: 0.0
+    min_mass: 0.02
+  task:
+    contact_tolerance: 0.002
+  env:
+    sim_backend: physx_cpu
+    substeps: 4
+    contact_offset: 0.005
+    solver_position_iterations: 15
+    future_frames: 3
+    object_position_noise: 0.005
+    object_yaw_noise_deg: 5.0
+    friction_range:
+    - 0.7
+    - 1.2
+    shape_points: 128
+    shape_radius: 0.15
+    max_object_position_error: 0.08
+    max_object_rotation_error_deg: 60.0
+    max_hand_error: 0.12
+    max_penetration: 0.015
+    rewards:
+      w_wrist: 0.4
+      w_finger: 0.5
+      w_smooth: 0.1
+      lambda_p: 400.0
+      lambda_R: 4.0
+      lambda_v: 1.0
+      lambda_k: 1000.0
+      lambda_a: 0.1
+      lambda_tau: 0.01
+      eta_I: 0.4
+      eta_o: 0.4
+      eta_c: 0.15
+      eta_res: 0.05
+      mu_p: 400.0
+      mu_R: 4.0
+      mu_v: 1.0
+      mu_d: 10000.0
+      mu_F: 0.5
+      mu_res: 1.0
+policy:
+  kind: replay
+  seeds: 10
+  seed: 0
 score:
   auc_max_distance: 0.1
   mesh_samples: 20000

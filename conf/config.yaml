@@ -12,5 +12,6 @@ defaults:
   - contact: default
   - quality: default
   - robot: default
+  - policy: default
   - score: default
   - _self_

@@ -27,3 +27,15 @@ def gaps(valid: np.ndarray) -> list[tuple[int, int]]:
     start or end of the sequence have no frame on one side and are not gaps."""
     idx = np.flatnonzero(np.asarray(valid, dtype=bool))
     return [(int(a), int(b)) for a, b in zip(idx[:-1], idx[1:]) if b - a > 1]
+
+
+def hold_nearest(values: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """values (T,...) with every invalid frame replaced by the nearest valid frame's value (the earlier on a tie).
+    At least one frame must be valid."""
+    idx = np.flatnonzero(np.asarray(valid, bool))
+    if not len(idx):
+        raise ValueError("hold_nearest needs at least one valid frame")
+    t = np.arange(len(values))
+    after = idx[np.clip(np.searchsorted(idx, t), 0, len(idx) - 1)]
+    before = idx[np.clip(np.searchsorted(idx, t, side="right") - 1, 0, len(idx) - 1)]
+    return np.asarray(values)[np.where(np.abs(t - before) <= np.abs(after - t), before, after)]

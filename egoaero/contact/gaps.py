@@ -101,7 +101,8 @@ def finger_gaps(hand_vertices: np.ndarray, hand_valid: np.ndarray, hand_label: n
 
 
 def batched_signed_distances(points: np.ndarray, object_poses: np.ndarray, surface: SurfaceSamples,
-                             max_distance: float = np.inf, nearest: bool = False) -> tuple[np.ndarray, ...]:
+                             max_distance: float = np.inf, nearest: bool = False, workers: int = -1
+                             ) -> tuple[np.ndarray, ...]:
     """Signed distances of many frames' hand points in one k-d tree query (the vectorised form of
     :func:`vertex_signed_distances`).
 
@@ -110,6 +111,7 @@ def batched_signed_distances(points: np.ndarray, object_poses: np.ndarray, surfa
         object_poses: (F,4,4) object-to-table of the same frames.
         surface: samples of the object mesh, object frame.
         max_distance: metres; points farther than this from every sample are not resolved (cheaper queries).
+        workers: k-d tree query threads (-1 all cores; 1 for a handful of points, where threads cost more).
 
     Returns:
         distance (F,M) metres (> 0 outside; +inf for unresolved points); normal (F,M,3) the nearest sample's
@@ -122,7 +124,7 @@ def batched_signed_distances(points: np.ndarray, object_poses: np.ndarray, surfa
     R, q = object_poses[:, :3, :3], object_poses[:, :3, 3]
     # Object frame: R^T (x - q), per frame.
     local = np.einsum("fji,fmj->fmi", R, np.asarray(points, float) - q[:, None])
-    dist, index = surface.tree.query(local.reshape(-1, 3), distance_upper_bound=max_distance, workers=-1)
+    dist, index = surface.tree.query(local.reshape(-1, 3), distance_upper_bound=max_distance, workers=workers)
     found = np.isfinite(dist)
     index = np.where(found, index, 0)
     n_local = surface.normals[index] * found[:, None]

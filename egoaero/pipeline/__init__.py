@@ -10,8 +10,10 @@ from typing import Any, Callable
 
 from egoaero.io import RunLayout
 from egoaero.pipeline.assemble import ASSEMBLE
+from egoaero.pipeline.build_task import BUILD_TASK
 from egoaero.pipeline.contact_opt import CONTACT_OPT
 from egoaero.pipeline.ego_motion import EGO_MOTION
+from egoaero.pipeline.evaluate import EVALUATE
 from egoaero.pipeline.hand import HAND
 from egoaero.pipeline.ingest import INGEST
 from egoaero.pipeline.quality import QUALITY
@@ -21,7 +23,7 @@ from egoaero.pipeline.reconstruct_object import RECONSTRUCT_OBJECT
 from egoaero.pipeline.track_object import TRACK_OBJECT
 
 STAGES: tuple[Stage, ...] = (INGEST, HAND, EGO_MOTION, TRACK_OBJECT, RECONSTRUCT_OBJECT, ASSEMBLE, CONTACT_OPT, QUALITY,
-                             RETARGET)
+                             RETARGET, BUILD_TASK, EVALUATE)
 STAGE_NAMES: tuple[str, ...] = tuple(s.name for s in STAGES)
 
 

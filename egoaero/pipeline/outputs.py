@@ -89,7 +89,16 @@ RETARGET_REPORT = "retarget/retarget_report.npz"
 RETARGET_REFERENCE = "retarget/reference.npz"
 RETARGET_HEADER = "retarget/retarget.json"
 RETARGET_REPORT_KEYS = ("robot_tips", "human_tips", "robot_keypoints", "human_keypoints")
+# build_task: the self-contained task directory (egoaero.robot.task): task.json, object_visual.obj,
+# collision/part_*.obj, reference.npz
+TASK_DIR = "build_task"
+TASK_HEADER = "build_task/task.json"
+TASK_REFERENCE = "build_task/reference.npz"
 # evaluate: the policy block (JSON)
 POLICY_METRICS = "evaluate/policy_metrics.json"
+# evaluate: per-rollout records (JSON: kind, rollouts [{seed, E_r, E_t, E_j, E_ft, success, steps, seconds}]) and
+# trajectories (npz: seeds (R,), object_poses (R,S,4,4), keypoints (R,S,K,3) table frame, frames (R,S))
+POLICY_ROLLOUTS = "evaluate/rollouts.json"
+POLICY_TRAJECTORIES = "evaluate/trajectories.npz"
 # score: the metrics contract JSON
 METRICS = "metrics.json"

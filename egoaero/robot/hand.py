@@ -35,6 +35,7 @@ class RobotHandSpec:
         palm_links: robot links of PALM_HUMAN (wrist, then the four finger bases).
         tip_links: fingertip links, thumb..little (FINGERTIP_HUMAN).
         keypoint_links: intermediate keypoint links; keypoint_human: their MANO joints.
+        distal_links: the links carrying each fingertip's collision shape, thumb..little (contact forces).
         base_link: the palm link whose pose retargeting places (the hand-to-robot base offset's target).
     """
 
@@ -49,6 +50,7 @@ class RobotHandSpec:
     keypoint_links: tuple[str, ...]
     keypoint_human: tuple[int, ...]
     base_link: str
+    distal_links: tuple[str, ...] = ()
 
     finger_of_joint: tuple[int, ...] = ()  # the finger (0..4 thumb..little) each finger joint moves
 
@@ -88,6 +90,7 @@ def _inspire(side: str) -> RobotHandSpec:
         keypoint_human=(2, 3, 6, 10, 14, 18),
         base_link=f"{p}hand_base_link",
         finger_of_joint=(0, 0, 1, 2, 3, 4),
+        distal_links=(f"{p}thumb_distal",) + tuple(f"{p}{f}_middle" for f in ("index", "middle", "ring", "pinky")),
     )
 
 

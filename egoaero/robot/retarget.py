@@ -28,6 +28,7 @@ from egoaero.demo.smoothing import smooth_poses
 from egoaero.geometry.se3 import inverse
 from egoaero.robot.config import RetargetConfig
 from egoaero.robot.hand import FINGERTIP_HUMAN, PALM_HUMAN, RobotHandSpec, palm_frames
+from egoaero.timeline import hold_nearest
 
 _FD_STEP = 1e-5  # radians, forward-difference step of the finger Jacobian
 
@@ -74,15 +75,6 @@ def hand_offset(spec: RobotHandSpec) -> tuple[np.ndarray, np.ndarray]:
     return inverse(palm) @ rest[5], rest[5]
 
 
-def _fill_invalid(x: np.ndarray, valid: np.ndarray) -> np.ndarray:
-    """x (T,...) with invalid frames replaced by the nearest valid frame's value."""
-    idx = np.flatnonzero(valid)
-    nearest = idx[np.clip(np.searchsorted(idx, np.arange(len(x))), 0, len(idx) - 1)]
-    prev = idx[np.clip(np.searchsorted(idx, np.arange(len(x))) - 1, 0, len(idx) - 1)]
-    pick = np.where(np.abs(prev - np.arange(len(x))) < np.abs(nearest - np.arange(len(x))), prev, nearest)
-    return x[pick]
-
-
 def root_joint_values(root_poses: np.ndarray) -> np.ndarray:
     """(T,6) floating-root joints (x, y, z, then intrinsic X-Y-Z Euler angles, unwrapped over time) of root poses
     (T,4,4)."""
@@ -108,7 +100,7 @@ def retarget(human_joints: np.ndarray, valid: np.ndarray, spec: RobotHandSpec, c
     names = tuple(tree.driven)
     root_idx = [names.index(n) for n in spec.root_joints]
     finger_idx = np.array([names.index(n) for n in spec.finger_joints])
-    filled = _fill_invalid(joints, valid)
+    filled = hold_nearest(joints, valid)
 
     # Wrist: the robot palm frame on the human palm frame, then the root that puts the base link there.
     palm_to_base, root_to_base = hand_offset(spec)

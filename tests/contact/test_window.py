@@ -1,3 +1,4 @@
+import pytest
 import numpy as np
 
 from egoaero.contact.config import WindowConfig
@@ -61,3 +62,13 @@ def test_triangular_kernel_and_smoothing():
     z = np.where(present[:, None], 0.01, 0.0)
     y = smooth_on_segments(z, active, 9, np.ones(40), present)
     np.testing.assert_allclose(y[active], 0.01)
+
+
+def test_hold_nearest_fills_invalid_frames_from_the_nearest_valid_one():
+    from egoaero.timeline import hold_nearest
+
+    x = np.arange(8.0)
+    valid = np.array([0, 1, 0, 0, 0, 1, 0, 0], bool)
+    assert hold_nearest(x, valid).tolist() == [1, 1, 1, 1, 5, 5, 5, 5]  # a tie (frame 3) takes the earlier
+    with pytest.raises(ValueError):
+        hold_nearest(x, np.zeros(8, bool))

@@ -75,6 +75,16 @@ def test_run_and_eval_write_the_metrics_json(sequence, tmp_path):
     ref = np.load(run / "retarget" / "reference.npz")
     assert ref["qpos"].shape == (30, 14) and np.isfinite(ref["qpos"]).all() and ref["root_qpos"].shape == (30, 6)
     assert 0 < metrics["retarget"]["tip_err_mm_median"] < 40
+    # build_task: a self-contained task directory
+    task = json.loads((run / "build_task" / "task.json").read_text())
+    assert task["format"] == "egoaero-task/1" and task["object"]["mass_kg"] > 0 and task["object"]["collision"]
+    assert all((run / "build_task" / p).is_file() for p in task["object"]["collision"] + [task["object"]["visual"]])
+    assert np.load(run / "build_task" / "reference.npz")["robot_qpos"].shape == (30, 14)
+    # evaluate: the replay baseline over the configured seeds, the policy block in the metrics
+    rollouts = json.loads((run / "evaluate" / "rollouts.json").read_text())["rollouts"]
+    assert len(rollouts) == 10 and all(r["steps"] == 29 and np.isfinite(r["E_ft"]) for r in rollouts)
+    assert metrics["policy"]["kind"] == "replay" and 0.0 <= metrics["policy"]["SR"] <= 100.0
+    assert metrics["policy"]["n_rollouts"] == 10
 
 
 def test_a_depth_only_recording_runs_through_ego_motion(sequence, tmp_path):

@@ -1,0 +1,73 @@
+"""Benchmark EgoAeroTrack-v1 (egoaero/robot/env.py): control steps per second in one process on CPU; prints JSON.
+
+For each task directory (default: the demo runs' build_task/), the replay action is stepped for --steps control
+steps (resetting when an episode ends, as training does) in three settings: no observation and no reward (the
+simulation and the per-step evaluation alone), stage I observations + dense reward, stage II observations + dense
+reward. Reports steps/s, the object's convex part count, and peak RSS.
+
+    .venv/bin/python bench/env.py [--tasks runs/demo_mug/build_task ...] [--steps 2000] [-o robot.env.key=value]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from egoaero.config import build_section, compose  # noqa: E402
+from egoaero.robot.config import RobotConfig  # noqa: E402
+
+SETTINGS = (("bare", "tracking", "none", "none"), ("stage_I", "tracking", "state", "dense"),
+            ("stage_II", "residual", "state", "dense"))
+
+
+def steps_per_second(task: Path, cfg, stage: str, obs_mode: str, reward_mode: str, steps: int) -> dict:
+    from egoaero.robot.env import make_env
+
+    env = make_env(task, cfg, stage=stage, obs_mode=obs_mode, reward_mode=reward_mode)
+    u = env.unwrapped
+    env.reset(seed=0)
+    for _ in range(20):  # warm-up
+        env.step(u.reference_action(u.frame + 1))
+    env.reset(seed=1)
+    resets, t0 = 0, time.perf_counter()
+    for n in range(steps):
+        _, _, term, trunc, _ = env.step(u.reference_action(u.frame + 1))
+        if bool(term.any() or trunc.any()):
+            env.reset(seed=n)
+            resets += 1
+    dt = time.perf_counter() - t0
+    env.close()
+    return {"steps_per_s": round(steps / dt, 1), "resets": resets}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--tasks", nargs="+", type=Path,
+                    default=[ROOT / "runs" / f"demo_{n}" / "build_task" for n in ("mug", "bottle", "box")])
+    ap.add_argument("--steps", type=int, default=2000)
+    ap.add_argument("-o", "--override", action="append", default=[], help="robot.env.key=value")
+    args = ap.parse_args()
+    cfg = build_section(RobotConfig, compose(args.override), "robot").env
+    rows = []
+    for task in args.tasks:
+        header = json.loads((task / "task.json").read_text())
+        row = {"task": str(task), "convex_parts": len(header["object"]["collision"]), "fps": header["fps"]}
+        for name, stage, obs, rew in SETTINGS:
+            row[name] = steps_per_second(task, cfg, stage, obs, rew, args.steps)
+        rows.append(row)
+    out = {"bench": "env", "sim_backend": cfg.sim_backend, "substeps": cfg.substeps, "steps": args.steps,
+           "mean_steps_per_s": {name: round(sum(r[name]["steps_per_s"] for r in rows) / len(rows), 1)
+                                for name, *_ in SETTINGS},
+           "rows": rows, "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)}
+    print(json.dumps(out, indent=1))
+
+
+if __name__ == "__main__":
+    main()

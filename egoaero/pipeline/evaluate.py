@@ -1,0 +1,68 @@
+"""Stage `evaluate`: roll a policy out in the task's simulation over N seeds (egoaero.robot.evaluate).
+
+Input: build_task/ (the task directory). Outputs (egoaero.pipeline.outputs): POLICY_METRICS, the metrics
+contract's policy block (E_r, E_t, E_j, E_ft over successful rollouts, SR over all, with the policy kind and the
+thresholds); POLICY_ROLLOUTS, one record per rollout (seed, errors, success, steps, seconds);
+POLICY_TRAJECTORIES, the simulated object poses and robot keypoints of every rollout. The success thresholds are
+the metrics contract's (score.policy).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict
+from typing import Any
+
+import numpy as np
+
+from egoaero.config import build_section
+from egoaero.io import SequenceError, atomic_save_npz, atomic_write_json
+from egoaero.metrics.policy import SuccessThresholds, is_success, policy_metrics
+from egoaero.pipeline import outputs
+from egoaero.pipeline.retarget import robot_config
+from egoaero.pipeline.stage import Stage, StageContext
+from egoaero.robot.config import PolicyConfig
+from egoaero.robot.evaluate import make_policy, run_rollout
+
+
+def _evaluate(ctx: StageContext) -> dict[str, Any]:
+    cfg = build_section(PolicyConfig, ctx.params, "policy")
+    robot = robot_config(ctx.params)
+    tau = ctx.params["score"]["policy"]
+    thresholds = SuccessThresholds(rot_deg=float(tau["rot_deg"]), trans_cm=float(tau["trans_cm"]),
+                                   joint_cm=float(tau["joint_cm"]), fingertip_cm=float(tau["fingertip_cm"]))
+    policy = make_policy(cfg.kind)
+    task_dir = ctx.run.root / outputs.TASK_DIR
+    if not (task_dir / "task.json").is_file():
+        raise SequenceError(task_dir / "task.json", "missing: evaluate needs the build_task stage's task (run it first)")
+    from egoaero.robot.env import make_env  # mani-skill: imported only where a simulation runs
+
+    t0 = time.perf_counter()
+    env = make_env(task_dir, robot.env, stage="tracking", early_termination=False, reward_mode="none",
+                   obs_mode="state")
+    try:
+        rollouts = []
+        for i in range(cfg.seeds):
+            rollouts.append(run_rollout(env, policy, cfg.seed + i))
+            print(f"evaluate: rollout {i + 1}/{cfg.seeds}", flush=True)
+    finally:
+        env.close()
+    block = policy_metrics([r.errors for r in rollouts], thresholds=thresholds)
+    block.update(kind=cfg.kind, thresholds=asdict(thresholds))
+    atomic_write_json(ctx.output(outputs.POLICY_METRICS), block)
+    records = [{"seed": r.seed, **asdict(r.errors), "success": is_success(r.errors, thresholds), "steps": r.steps,
+                "seconds": round(r.seconds, 3)} for r in rollouts]
+    atomic_write_json(ctx.output(outputs.POLICY_ROLLOUTS), {"kind": cfg.kind, "rollouts": records})
+    atomic_save_npz(ctx.output(outputs.POLICY_TRAJECTORIES),
+                    seeds=np.array([r.seed for r in rollouts]),
+                    object_poses=np.stack([r.object_poses for r in rollouts]),
+                    keypoints=np.stack([r.keypoints for r in rollouts]),
+                    frames=np.stack([r.frames for r in rollouts]))
+    steps = sum(r.steps for r in rollouts)
+    sim = sum(r.seconds for r in rollouts)
+    return {"rollouts": len(rollouts), "kind": cfg.kind, "SR": block["SR"], "control_steps": steps,
+            "control_steps_per_s": round(steps / max(sim, 1e-9), 1),
+            "wall_seconds": round(time.perf_counter() - t0, 3)}
+
+
+EVALUATE = Stage("evaluate", _evaluate, per_frame=False)

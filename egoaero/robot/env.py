@@ -1,0 +1,402 @@
+"""EgoAeroTrack-v1: the ManiSkill task of one reconstructed demo (a task directory from build_task).
+
+A table (top at z = 0, the demo's table frame), the reconstructed object (coacd convex parts, mass and friction
+from task.json) and the floating Inspire hand. An episode replays the demo's time line: control runs at the demo's
+frame rate and control step k is compared with reference frame k.
+
+    load scene          table, object (visual mesh only when a renderer exists)
+    initialize episode  the hand at the retargeted first frame, the object at its first reference pose plus the
+                        configured noise, the object's friction drawn from the configured range
+    observations        stage I (`stage="tracking"`): proprioception + the next `future_frames` reference targets
+                        (human wrist pose, human keypoints, the retargeted joints); stage II (`stage="residual"`)
+                        adds the object pose and velocity, its next reference poses, a basis-point shape code,
+                        fingertip-object distances and fingertip contact forces
+    evaluate            per-frame errors; fail when the object, the hand or a non-contact penetration exceeds its
+                        threshold; success when the last reference frame is reached without failing
+    reward              the paper's terms (appendix "Reward Definitions"), each logged in info["reward_terms"]
+
+It runs with render_backend="none" (no GPU, no Vulkan); sim_backend comes from conf robot.env.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+import sapien
+import torch
+import trimesh
+from scipy.spatial import cKDTree
+
+from mani_skill.envs.sapien_env import BaseEnv
+from mani_skill.sensors.camera import CameraConfig
+from mani_skill.utils import sapien_utils
+from mani_skill.utils.registration import register_env
+from mani_skill.utils.structs.pose import Pose
+from mani_skill.utils.structs.types import SceneConfig, SimConfig
+
+from egoaero.contact.gaps import batched_signed_distances
+from egoaero.geometry.surface import SurfaceSamples
+from egoaero.io.task import Task, read_task
+from egoaero.robot.config import EnvConfig
+from egoaero.robot.hand import robot_hand
+from egoaero.timeline import hold_nearest
+
+ENV_ID = "EgoAeroTrack-v1"
+STAGES = ("tracking", "residual")
+_NEAR = 0.05  # metres: keypoints farther than this from every surface sample are "far" (+inf distance)
+
+
+def _quat_wxyz(R: np.ndarray) -> np.ndarray:
+    from scipy.spatial.transform import Rotation
+
+    q = Rotation.from_matrix(R).as_quat()  # xyzw
+    return np.concatenate([q[..., 3:], q[..., :3]], axis=-1)
+
+
+def rotation_distance(Ra: torch.Tensor, Rb: torch.Tensor) -> torch.Tensor:
+    """(N,) geodesic angle, radians, between rotation matrices (N,3,3)."""
+    c = (torch.einsum("nij,nij->n", Ra, Rb) - 1.0) / 2.0
+    return torch.arccos(torch.clamp(c, -1.0, 1.0))
+
+
+def _six_d(R: torch.Tensor) -> torch.Tensor:
+    """(...,6) the first two columns of rotation matrices (...,3,3), a continuous rotation code."""
+    return R[..., :, :2].reshape(*R.shape[:-2], 6)
+
+
+class TaskReference:
+    """The task's reference trajectories as torch tensors (T frames, table frame), invalid frames held."""
+
+    def __init__(self, task: Task, device: torch.device) -> None:
+        r = task.reference
+        ov = r["object_valid"].astype(bool)
+        hv = r["hand_valid"].astype(bool)
+        if not ov.any() or not hv.any():
+            raise ValueError(f"{task.root}: the task has no frame with a valid {'object' if not ov.any() else 'hand'}")
+        obj = hold_nearest(r["object_poses"], ov)
+        wrist = hold_nearest(r["wrist_poses"], hv)
+
+        def t(x):
+            return torch.as_tensor(np.asarray(x, np.float32), device=device)
+
+        self.T = task.frames
+        self.fps = task.fps
+        self.object_pos, self.object_R = t(obj[:, :3, 3]), t(obj[:, :3, :3])
+        self.object_quat = t(_quat_wxyz(obj[:, :3, :3]))
+        self.object_vel = t(np.gradient(obj[:, :3, 3], axis=0) * task.fps)
+        self.wrist_pos, self.wrist_R = t(wrist[:, :3, 3]), t(wrist[:, :3, :3])
+        self.wrist_vel = t(np.gradient(wrist[:, :3, 3], axis=0) * task.fps)
+        self.keypoints = t(hold_nearest(r["human_keypoints"], hv))
+        self.tips = self.keypoints[:, :5]
+        self.robot_qpos = t(r["robot_qpos"])
+        self.finger_contact = torch.as_tensor(r["finger_contact"].astype(bool), device=device)
+
+
+@register_env(ENV_ID, max_episode_steps=100_000)
+class EgoAeroTrackEnv(BaseEnv):
+    """Track one reconstructed demo with a floating Inspire hand (see the module docstring)."""
+
+    SUPPORTED_ROBOTS = ["floating_inspire_hand_right", "floating_inspire_hand_left"]
+    SUPPORTED_REWARD_MODES = ("dense", "normalized_dense", "none")
+
+    def __init__(self, *args, task_dir: str, stage: str = "tracking", config: EnvConfig | None = None,
+                 early_termination: bool = True, robot_uids: str | None = None, **kwargs) -> None:
+        if stage not in STAGES:
+            raise ValueError(f"stage must be one of {', '.join(STAGES)}, got '{stage}'")
+        self.task = read_task(task_dir)
+        self.cfg = config or EnvConfig()
+        self.stage = stage
+        self.early_termination = early_termination  # off for evaluation: every rollout runs the whole reference
+        self.spec = robot_hand(self.task.header["robot"]["hand"])
+        self._control_freq = int(round(self.task.fps))
+        self._residual = None
+        kwargs.setdefault("sim_backend", self.cfg.sim_backend)
+        super().__init__(*args, robot_uids=robot_uids or self.spec.agent_uid, **kwargs)
+
+    # --- configuration -------------------------------------------------------------------------------------------
+    @property
+    def _default_sim_config(self):
+        scene = SceneConfig(contact_offset=self.cfg.contact_offset,
+                            solver_position_iterations=self.cfg.solver_position_iterations)
+        return SimConfig(sim_freq=self._control_freq * self.cfg.substeps, control_freq=self._control_freq,
+                         scene_config=scene)
+
+    @property
+    def _default_sensor_configs(self):
+        return []
+
+    @property
+    def _default_human_render_camera_configs(self):
+        pose = sapien_utils.look_at([0.45, 0.35, 0.4], [0.0, 0.0, 0.08])
+        return CameraConfig("render_camera", pose, 512, 512, 1.0, 0.01, 10)
+
+    # --- scene ---------------------------------------------------------------------------------------------------
+    def _load_agent(self, options: dict):
+        # The root joints carry the table-frame pose, so the articulation itself sits at the table origin.
+        super()._load_agent(options, sapien.Pose())
+
+    def _load_scene(self, options: dict):
+        head = self.task.header["object"]
+        table = self.scene.create_actor_builder()
+        table.add_box_collision(sapien.Pose([0, 0, -0.025]), half_size=[0.6, 0.6, 0.025])
+        if self.scene.can_render():
+            table.add_box_visual(sapien.Pose([0, 0, -0.025]), half_size=[0.6, 0.6, 0.025])
+        self.table = table.build_static(name="table")
+        material = sapien.physx.PhysxMaterial(float(head["static_friction"]), float(head["dynamic_friction"]),
+                                              float(head["restitution"]))
+        density = float(head["mass_kg"]) / max(float(head["volume_m3"]), 1e-9)
+        builder = self.scene.create_actor_builder()
+        for rel in head["collision"]:
+            builder.add_convex_collision_from_file(str(self.task.path(rel)), material=material, density=density)
+        if self.scene.can_render():
+            builder.add_visual_from_file(str(self.task.path(head["visual"])))
+        self.ref = TaskReference(self.task, self.device)
+        builder.initial_pose = sapien.Pose(self.ref.object_pos[0].cpu().numpy(), self.ref.object_quat[0].cpu().numpy())
+        self.obj = builder.build(name="object")
+        mesh = trimesh.load(self.task.path(head["visual"]), force="mesh")
+        self._surface = SurfaceSamples.from_mesh(mesh, 4000, np.random.default_rng(0))
+        self._shape_code = torch.as_tensor(self._basis_point_code(), dtype=torch.float32, device=self.device)
+        self._map_joints()
+
+    def _basis_point_code(self) -> np.ndarray:
+        """(P,) distances from fixed basis points (a ball around the object's centre, object frame) to its surface."""
+        rng = np.random.default_rng(0)
+        d = rng.normal(size=(self.cfg.shape_points, 3))
+        d /= np.linalg.norm(d, axis=1, keepdims=True)
+        pts = d * self.cfg.shape_radius * rng.uniform(0, 1, (self.cfg.shape_points, 1)) ** (1 / 3)
+        pts += self._surface.points.mean(axis=0)
+        return cKDTree(self._surface.points).query(pts)[0]
+
+    def _map_joints(self) -> None:
+        """Index maps between the task's driven joints, the articulation's qpos and the pd_joint_pos action."""
+        names = list(self.task.header["robot"]["joint_names"])
+        robot = self.agent.robot
+        active = [j.name for j in robot.get_active_joints()]
+        self._driven_names = names
+        self._qpos_names = active
+        tree = self.spec.tree
+        self._tree = tree
+        action_names: list[str] = []
+        for ctrl in self.agent.controller.controllers.values():
+            if ctrl.action_space.shape[0]:
+                action_names += [j.name for j in ctrl.joints]
+        self._action_index = torch.as_tensor([names.index(n) for n in action_names], device=self.device)
+        links = robot.links_map
+        self._tip_links = [links[n] for n in self.spec.tip_links]
+        self._keypoint_links = [links[n] for n in list(self.spec.tip_links) + list(self.spec.keypoint_links)]
+        self._distal_links = [links[n] for n in self.spec.distal_links]
+        # the finger of each keypoint row: the tips, then the thumb MCP and IP, then the four PIPs
+        self._keypoint_finger = torch.as_tensor([0, 1, 2, 3, 4, 0, 0, 1, 2, 3, 4], device=self.device)
+        self._base_link = links[self.spec.base_link]
+        base_to_palm = np.linalg.inv(np.asarray(self.task.header["robot"]["palm_to_base"], float))
+        self._base_to_palm = torch.as_tensor(base_to_palm, dtype=torch.float32, device=self.device)
+
+    def driven_to_qpos(self, q: np.ndarray) -> np.ndarray:
+        """(N,Q) articulation qpos (mimic joints resolved) of driven configurations q (N,D) in the task's order."""
+        values = self._tree.joint_values(q)
+        return np.stack([values[n] for n in self._qpos_names], axis=1)
+
+    def reference_action(self, frame: torch.Tensor) -> torch.Tensor:
+        """(N,A) the pd_joint_pos action holding the retargeted joints of reference frames `frame` (N,)."""
+        f = torch.clamp(frame, 0, self.ref.T - 1)
+        return self.ref.robot_qpos[f][:, self._action_index]
+
+    # --- episodes ------------------------------------------------------------------------------------------------
+    def _initialize_episode(self, env_idx: torch.Tensor, options: dict):
+        b = len(env_idx)
+        gen = self._episode_rng
+        q0 = self.ref.robot_qpos[0].cpu().numpy()[None].repeat(b, 0)
+        qpos = torch.as_tensor(self.driven_to_qpos(q0), dtype=torch.float32, device=self.device)
+        self.agent.robot.set_qpos(qpos)
+        self.agent.robot.set_qvel(torch.zeros_like(qpos))
+        self.agent.robot.set_drive_targets(qpos) if hasattr(self.agent.robot, "set_drive_targets") else None
+        self.agent.controller.reset()
+        noise = self.cfg.object_position_noise
+        dxy = torch.as_tensor(gen.uniform(-noise, noise, (b, 2)), dtype=torch.float32, device=self.device)
+        yaw = np.deg2rad(gen.uniform(-self.cfg.object_yaw_noise_deg, self.cfg.object_yaw_noise_deg, b))
+        qz = torch.as_tensor(np.stack([np.cos(yaw / 2), 0 * yaw, 0 * yaw, np.sin(yaw / 2)], 1), dtype=torch.float32,
+                             device=self.device)
+        p = self.ref.object_pos[0].expand(b, 3).clone()
+        p[:, :2] += dxy
+        q = _quat_mul(qz, self.ref.object_quat[0].expand(b, 4))
+        self.obj.set_pose(Pose.create_from_pq(p, q))
+        self.obj.set_linear_velocity(torch.zeros((b, 3), device=self.device))
+        self.obj.set_angular_velocity(torch.zeros((b, 3), device=self.device))
+        self._set_friction(float(gen.uniform(*self.cfg.friction_range)))
+        self._last_action = None
+
+    def _set_friction(self, mu: float) -> None:
+        for body in self.obj._bodies:
+            for shape in body.get_collision_shapes():
+                mat = shape.get_physical_material()
+                mat.static_friction, mat.dynamic_friction = mu, 0.8 * mu
+
+    def set_residual(self, residual: torch.Tensor | None) -> None:
+        """The residual action Delta a^R of the current step (for r_res); the residual policy sets it."""
+        self._residual = residual
+
+    # --- state ---------------------------------------------------------------------------------------------------
+    @property
+    def frame(self) -> torch.Tensor:
+        """(N,) the reference frame the current state is compared with."""
+        return torch.clamp(self.elapsed_steps.long(), 0, self.ref.T - 1)
+
+    def _positions(self, links) -> torch.Tensor:
+        """(N,L,3) link origins, table frame."""
+        if self.gpu_sim_enabled:
+            return torch.stack([link.pose.p for link in links], dim=1)
+        # CPU simulation: the raw components' poses are 15x cheaper to read than ManiSkill's batched Pose structs.
+        p = np.array([[o.entity_pose.p for o in link._objs] for link in links], np.float32)  # (L,N,3)
+        return torch.as_tensor(p.transpose(1, 0, 2), device=self.device)
+
+    def _matrix(self, entity) -> torch.Tensor:
+        """(N,4,4) pose of a ManiSkill actor or link, table frame."""
+        if self.gpu_sim_enabled:
+            return entity.pose.to_transformation_matrix()
+        # actors hold sapien Entities (.pose), links physx link components (.entity_pose)
+        m = np.array([(o.pose if isinstance(o, sapien.Entity) else o.entity_pose).to_transformation_matrix()
+                      for o in entity._objs], np.float32)
+        return torch.as_tensor(m, device=self.device)
+
+    def robot_keypoints(self) -> torch.Tensor:
+        """(N,K,3) robot tips then intermediate keypoints, rows matching the human keypoints, table frame."""
+        return self._positions(self._keypoint_links)
+
+    def robot_palm(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """(N,3), (N,3,3) the robot's palm frame (its base link through the task's fixed offset)."""
+        palm = self._matrix(self._base_link) @ self._base_to_palm
+        return palm[:, :3, 3], palm[:, :3, :3]
+
+    def keypoint_distances(self, keypoints: torch.Tensor, object_matrix: torch.Tensor) -> torch.Tensor:
+        """(N,K) signed distances of robot keypoints (N,K,3) to the object surface, metres, > 0 outside, +inf beyond
+        the nearness radius (the nearest sample's normal decides the sign, trustworthy only near the surface);
+        object_matrix (N,4,4) the object's pose."""
+        pose = object_matrix.cpu().numpy().astype(float)
+        sd, _ = batched_signed_distances(keypoints.cpu().numpy().astype(float), pose, self._surface, _NEAR,
+                                         workers=1)
+        return torch.as_tensor(sd, dtype=torch.float32, device=self.device)
+
+    def contact_forces(self) -> torch.Tensor:
+        """(N,5) contact force magnitude, newtons, between each fingertip's distal link and the object."""
+        return torch.stack([torch.linalg.norm(self.scene.get_pairwise_contact_forces(link, self.obj), dim=-1)
+                            for link in self._distal_links], dim=1)
+
+    def evaluate(self) -> dict[str, Any]:
+        """Per-frame errors and the fail/success flags; also the step's measurements (keypoints, distances) that
+        the observation and the reward reuse."""
+        f = self.frame
+        obj_T = self._matrix(self.obj)
+        pos_err = torch.linalg.norm(obj_T[:, :3, 3] - self.ref.object_pos[f], dim=-1)
+        rot_err = rotation_distance(obj_T[:, :3, :3], self.ref.object_R[f])
+        kp = self.robot_keypoints()
+        tip_err = torch.linalg.norm(kp[:, :5] - self.ref.tips[f], dim=-1).mean(dim=-1)
+        sd = self.keypoint_distances(kp, obj_T)
+        # Non-contact penetration: a keypoint of a finger the reference does not have in contact, deep inside.
+        free = ~self.ref.finger_contact[f][:, self._keypoint_finger]
+        penetration = torch.where(free, -sd, torch.zeros_like(sd)).amax(dim=1).clamp(min=0)
+        fail = ((pos_err > self.cfg.max_object_position_error)
+                | (rot_err > np.deg2rad(self.cfg.max_object_rotation_error_deg))
+                | (tip_err > self.cfg.max_hand_error) | (penetration > self.cfg.max_penetration))
+        if not self.early_termination:
+            fail = torch.zeros_like(fail)
+        success = (self.elapsed_steps >= self.ref.T - 1) & ~fail
+        return {"success": success, "fail": fail, "object_position_error": pos_err, "object_rotation_error": rot_err,
+                "fingertip_error": tip_err, "penetration": penetration, "frame": f,
+                "keypoints": kp, "keypoint_distance": sd, "object_matrix": obj_T}
+
+    # --- observations --------------------------------------------------------------------------------------------
+    def _future(self, x: torch.Tensor) -> torch.Tensor:
+        f = self.frame[:, None] + torch.arange(1, self.cfg.future_frames + 1, device=self.device)[None]
+        return x[torch.clamp(f, max=self.ref.T - 1)].reshape(len(f), -1)
+
+    def _get_obs_extra(self, info: dict):
+        r = self.ref
+        palm_p, palm_R = self.robot_palm()
+        kp = info["keypoints"]
+        obs = {
+            "phase": (self.frame.float() / max(r.T - 1, 1))[:, None],
+            "palm_pose": torch.cat([palm_p, _six_d(palm_R)], dim=-1),
+            "keypoints": kp.reshape(len(palm_p), -1),
+            "ref_wrist": torch.cat([self._future(r.wrist_pos), self._future(_six_d(r.wrist_R))], dim=-1),
+            "ref_keypoints": self._future(r.keypoints),
+            "ref_robot_qpos": self._future(r.robot_qpos),
+        }
+        if self.stage == "residual":
+            obj_T = info["object_matrix"]
+            tip_d = torch.nan_to_num(info["keypoint_distance"][:, :5], posinf=_NEAR)
+            obs.update({
+                "object_pose": torch.cat([obj_T[:, :3, 3], _six_d(obj_T[:, :3, :3])], dim=-1),
+                "object_velocity": torch.cat([self.obj.linear_velocity, self.obj.angular_velocity], dim=-1),
+                "ref_object": torch.cat([self._future(r.object_pos), self._future(_six_d(r.object_R))], dim=-1),
+                "shape_code": self._shape_code.expand(len(palm_p), -1),
+                "fingertip_distance": tip_d,
+                "fingertip_force": self.contact_forces(),
+            })
+        return obs
+
+    # --- reward --------------------------------------------------------------------------------------------------
+    def reward_terms(self, action: torch.Tensor, info: dict) -> dict[str, torch.Tensor]:
+        """The paper's reward terms for the current state (each (N,))."""
+        w, r, f = self.cfg.rewards, self.ref, self.frame
+        palm_p, palm_R = self.robot_palm()
+        palm_v = self._base_link.linear_velocity
+        r_wrist = torch.exp(-w.lambda_p * ((palm_p - r.wrist_pos[f]) ** 2).sum(-1)
+                            - w.lambda_R * rotation_distance(palm_R, r.wrist_R[f]) ** 2
+                            - w.lambda_v * ((palm_v - r.wrist_vel[f]) ** 2).sum(-1))
+        kp = info["keypoints"]
+        r_finger = torch.exp(-w.lambda_k * ((kp - r.keypoints[f]) ** 2).sum(-1)).mean(-1)
+        last = self._last_action if self._last_action is not None else action
+        power = (self.agent.robot.get_qf() * self.agent.robot.get_qvel()).abs().sum(-1)
+        r_smooth = torch.exp(-w.lambda_a * ((action - last) ** 2).sum(-1) - w.lambda_tau * power)
+        r_I = w.w_wrist * r_wrist + w.w_finger * r_finger + w.w_smooth * r_smooth
+        terms = {"wrist": r_wrist, "finger": r_finger, "smooth": r_smooth, "tracking": r_I}
+        if self.stage == "residual":
+            obj_T = info["object_matrix"]
+            obj_R = obj_T[:, :3, :3]
+            r_obj = torch.exp(-w.mu_p * ((obj_T[:, :3, 3] - r.object_pos[f]) ** 2).sum(-1)
+                              - w.mu_R * rotation_distance(obj_R, r.object_R[f]) ** 2
+                              - w.mu_v * ((self.obj.linear_velocity - r.object_vel[f]) ** 2).sum(-1))
+            tip_d = info["keypoint_distance"][:, :5]
+            active = r.finger_contact[f].float()
+            per = torch.exp(-w.mu_d * tip_d.clamp(min=0) ** 2) * (1 - torch.exp(-w.mu_F * self.contact_forces()))
+            n = active.sum(-1)
+            # Frames whose reference has no finger in contact skip the term (weight 0).
+            r_contact = torch.where(n > 0, (per * active).sum(-1) / n.clamp(min=1), torch.zeros_like(n))
+            res = self._residual if self._residual is not None else torch.zeros_like(action)
+            r_res = torch.exp(-w.mu_res * (res ** 2).sum(-1))
+            eta_c = torch.where(n > 0, torch.full_like(n, w.eta_c), torch.zeros_like(n))
+            total = (w.eta_I * r_I + w.eta_o * r_obj + eta_c * r_contact + w.eta_res * r_res) / (
+                w.eta_I + w.eta_o + eta_c + w.eta_res)
+            terms.update(object=r_obj, contact=r_contact, residual=r_res, total=total)
+        else:
+            terms["total"] = r_I / (w.w_wrist + w.w_finger + w.w_smooth)
+        return terms
+
+    def compute_dense_reward(self, obs: Any, action: torch.Tensor, info: dict):
+        terms = self.reward_terms(action, info)
+        info["reward_terms"] = terms
+        self._last_action = action.clone()
+        return terms["total"]
+
+    def compute_normalized_dense_reward(self, obs: Any, action: torch.Tensor, info: dict):
+        return self.compute_dense_reward(obs, action, info)  # already in [0, 1]
+
+
+def _quat_mul(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """Hamilton product of (N,4) wxyz quaternions."""
+    aw, ax, ay, az = a.unbind(-1)
+    bw, bx, by, bz = b.unbind(-1)
+    return torch.stack([aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+                        aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw], dim=-1)
+
+
+def make_env(task_dir: str, config: EnvConfig, stage: str = "tracking", **kwargs):
+    """The gymnasium env for a task directory (render_backend "none" unless given)."""
+    import gymnasium as gym
+
+    kwargs.setdefault("render_backend", "none")
+    kwargs.setdefault("obs_mode", "state")
+    kwargs.setdefault("control_mode", "pd_joint_pos")
+    return gym.make(ENV_ID, task_dir=str(task_dir), stage=stage, config=replace(config), **kwargs)

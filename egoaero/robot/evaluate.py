@@ -1,0 +1,92 @@
+"""Policy evaluation in the task's simulation (the paper's appendix "Definitions of Evaluation Metrics").
+
+Each rollout starts from a seeded reset (object pose noise and friction drawn by the env) and runs the whole
+reference without early termination; per rollout E_r, E_t, E_j (the robot keypoints against the corresponding
+human joints: fingertips, thumb MCP/IP, finger PIPs) and E_ft (fingertips) are averaged over its frames
+(egoaero.metrics.policy). The policies:
+
+    replay   the retarget-only baseline: the retargeted joint trajectory played open loop through the PD
+             controllers (ManipTrans reports 4.6% SR for it on OakInk-V2); the peer every learned policy must beat
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+import torch
+
+from egoaero.metrics.policy import RolloutErrors, rollout_errors
+
+POLICY_KINDS = ("replay",)
+
+
+class Policy(Protocol):
+    def act(self, env, obs) -> torch.Tensor:
+        """(N,A) the pd_joint_pos action for the env's current state."""
+
+
+class ReplayPolicy:
+    """Open-loop replay of the retargeted reference: the joint targets of the next reference frame."""
+
+    def act(self, env, obs) -> torch.Tensor:
+        return env.reference_action(env.frame + 1)
+
+
+def make_policy(kind: str) -> Policy:
+    if kind not in POLICY_KINDS:
+        raise ValueError(f"policy.kind must be one of {', '.join(POLICY_KINDS)} (the learned policies come with the "
+                         f"train_tracking/train_residual stages), got '{kind}'")
+    return ReplayPolicy()
+
+
+@dataclass(frozen=True)
+class Rollout:
+    """One rollout: seed, errors (degrees / centimetres), steps and its simulated trajectory.
+
+    object_poses: (S,4,4) simulated object-to-table; keypoints: (S,K,3) robot keypoints (tips first), table frame;
+    frames: (S,) the reference frame of each state.
+    """
+
+    seed: int
+    errors: RolloutErrors
+    steps: int
+    seconds: float
+    object_poses: np.ndarray
+    keypoints: np.ndarray
+    frames: np.ndarray
+
+
+def run_rollout(env, policy: Policy, seed: int) -> Rollout:
+    """Reset with `seed`, step the policy through the reference, score the trajectory against the reference."""
+    u = env.unwrapped
+    obs, info = env.reset(seed=seed)
+    poses, kps, frames = [], [], []
+
+    def record() -> None:
+        ev = u.evaluate()
+        poses.append(ev["object_matrix"][0].cpu().numpy())
+        kps.append(ev["keypoints"][0].cpu().numpy())
+        frames.append(int(ev["frame"][0]))
+
+    record()
+    t0 = time.perf_counter()
+    steps = 0
+    for _ in range(u.ref.T - 1):
+        obs, _, term, trunc, info = env.step(policy.act(u, obs))
+        steps += 1
+        record()
+        if bool(term.any() or trunc.any()):
+            break
+    seconds = time.perf_counter() - t0
+    f = np.asarray(frames)
+    P, K = np.asarray(poses, float), np.asarray(kps, float)
+    obj_ref = u.ref.object_R.cpu().numpy()[f], u.ref.object_pos.cpu().numpy()[f]
+    ref_T = np.tile(np.eye(4), (len(f), 1, 1))
+    ref_T[:, :3, :3], ref_T[:, :3, 3] = obj_ref
+    human = u.ref.keypoints.cpu().numpy()[f]
+    errors = rollout_errors(P, ref_T, K, human, K[:, :5], human[:, :5])
+    return Rollout(seed=seed, errors=errors, steps=steps, seconds=seconds, object_poses=P.astype(np.float32),
+                   keypoints=K.astype(np.float32), frames=f)
