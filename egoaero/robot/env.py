@@ -143,6 +143,7 @@ class EgoAeroTrackEnv(BaseEnv):
         table.add_box_collision(sapien.Pose([0, 0, -0.025]), half_size=[0.6, 0.6, 0.025])
         if self.scene.can_render():
             table.add_box_visual(sapien.Pose([0, 0, -0.025]), half_size=[0.6, 0.6, 0.025])
+        table.initial_pose = sapien.Pose()
         self.table = table.build_static(name="table")
         material = sapien.physx.PhysxMaterial(float(head["static_friction"]), float(head["dynamic_friction"]),
                                               float(head["restitution"]))
@@ -302,9 +303,12 @@ class EgoAeroTrackEnv(BaseEnv):
         if not self.early_termination:
             fail = torch.zeros_like(fail)
         success = (self.elapsed_steps >= self.ref.T - 1) & ~fail
-        return {"success": success, "fail": fail, "object_position_error": pos_err, "object_rotation_error": rot_err,
-                "fingertip_error": tip_err, "penetration": penetration, "frame": f,
-                "keypoints": kp, "keypoint_distance": sd, "object_matrix": obj_T}
+        out = {"success": success, "fail": fail, "object_position_error": pos_err, "object_rotation_error": rot_err,
+               "fingertip_error": tip_err, "penetration": penetration, "frame": f,
+               "keypoints": kp, "keypoint_distance": sd, "object_matrix": obj_T}
+        if self.stage == "residual":
+            out["fingertip_force"] = self.contact_forces()  # once per step: the observation and the reward share it
+        return out
 
     # --- observations --------------------------------------------------------------------------------------------
     def _future(self, x: torch.Tensor) -> torch.Tensor:
@@ -332,7 +336,7 @@ class EgoAeroTrackEnv(BaseEnv):
                 "ref_object": torch.cat([self._future(r.object_pos), self._future(_six_d(r.object_R))], dim=-1),
                 "shape_code": self._shape_code.expand(len(palm_p), -1),
                 "fingertip_distance": tip_d,
-                "fingertip_force": self.contact_forces(),
+                "fingertip_force": info["fingertip_force"],
             })
         return obs
 
@@ -360,7 +364,7 @@ class EgoAeroTrackEnv(BaseEnv):
                               - w.mu_v * ((self.obj.linear_velocity - r.object_vel[f]) ** 2).sum(-1))
             tip_d = info["keypoint_distance"][:, :5]
             active = r.finger_contact[f].float()
-            per = torch.exp(-w.mu_d * tip_d.clamp(min=0) ** 2) * (1 - torch.exp(-w.mu_F * self.contact_forces()))
+            per = torch.exp(-w.mu_d * tip_d.clamp(min=0) ** 2) * (1 - torch.exp(-w.mu_F * info["fingertip_force"]))
             n = active.sum(-1)
             # Frames whose reference has no finger in contact skip the term (weight 0).
             r_contact = torch.where(n > 0, (per * active).sum(-1) / n.clamp(min=1), torch.zeros_like(n))
