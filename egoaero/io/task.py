@@ -45,6 +45,8 @@ def read_task(root: Path) -> Task:
         raise SequenceError(head, f"not valid JSON ({err})") from None
     if header.get("format") != TASK_FORMAT:
         raise SequenceError(head, f"format must be {TASK_FORMAT}, got {header.get('format')!r}")
+    if header.get("usable") is False:
+        raise SequenceError(head, f"the task is marked unusable: {header.get('reason')}")
     ref_path = root / header.get("reference", "reference.npz")
     if not ref_path.is_file():
         raise SequenceError(ref_path, "missing: the task's reference arrays")

@@ -2,7 +2,9 @@
 
 Inputs: contact_opt/demo.npz + demo.json and contact_report.npz, retarget/reference.npz + retarget.json,
 reconstruct_object/object.obj, collision/ and mesh_stats.json. Output: build_task/ (task.json, object_visual.obj,
-collision/part_*.obj, reference.npz); the directory is the task, loadable without the run around it.
+collision/part_*.obj, reference.npz); the directory is the task, loadable without the run around it. A demo that
+cannot become a task (no hand to retarget, no reconstructed mesh, no object pose) gets a task.json with
+usable: false and the reason, and nothing else.
 """
 
 from __future__ import annotations
@@ -29,19 +31,33 @@ def _require(ctx: StageContext, relative: str, what: str):
     return path
 
 
+def _unusable(ctx: StageContext, frames: int, why: str) -> dict[str, Any]:
+    """A task that cannot be simulated: task.json says so and why; nothing else is written."""
+    print(f"build_task: {why}; the task is marked unusable")
+    atomic_write_json(ctx.output(outputs.TASK_HEADER), {"format": TASK_FORMAT, "frames": frames, "usable": False,
+                                                       "reason": why})
+    return {"frames": frames, "skipped": why}
+
+
 def _build_task(ctx: StageContext) -> dict[str, Any]:
     cfg = robot_config(ctx.params)
     demo = read_demo(_require(ctx, outputs.CONTACT_DEMO, "the contact_opt demo"),
                      ctx.run.root / outputs.CONTACT_DEMO_HEADER)
+    frames = int(len(demo.hand_joints))
+    header = json.loads(_require(ctx, outputs.RETARGET_HEADER, "the retarget header").read_text())
+    if not header.get("usable", True):
+        return _unusable(ctx, frames, f"retarget: {header.get('reason')}")
+    stats = json.loads(_require(ctx, outputs.OBJECT_MESH_STATS, "the mesh stats").read_text())
+    mesh = ctx.run.root / outputs.OBJECT_MESH
+    collision = ctx.run.root / outputs.OBJECT_COLLISION_DIR
+    parts = sorted(collision.glob("part_*.obj")) if collision.is_dir() else []
+    if not mesh.is_file() or not parts:
+        return _unusable(ctx, frames, f"reconstruct_object wrote no object mesh and collision parts "
+                                      f"({stats.get('reason', 'see its mesh_stats.json')})")
+    if not demo.object_valid.any():
+        return _unusable(ctx, frames, "the demo has no frame with an object pose")
     report = np.load(_require(ctx, outputs.CONTACT_REPORT, "the contact report"))
     ref = np.load(_require(ctx, outputs.RETARGET_REFERENCE, "the retarget reference"))
-    header = json.loads(_require(ctx, outputs.RETARGET_HEADER, "the retarget header").read_text())
-    mesh = _require(ctx, outputs.OBJECT_MESH, "the reconstructed object mesh")
-    collision = _require(ctx, outputs.OBJECT_COLLISION_DIR, "the object's convex decomposition")
-    stats = json.loads(_require(ctx, outputs.OBJECT_MESH_STATS, "the mesh stats").read_text())
-    parts = sorted(collision.glob("part_*.obj"))
-    if not parts:
-        raise SequenceError(collision, "no convex parts (part_*.obj): the object has no collision geometry")
     spec = robot_hand(header["robot_hand"])
 
     reference = task_reference(demo.hand_joints, demo.hand_valid, demo.object_poses, demo.object_valid,
@@ -56,7 +72,7 @@ def _build_task(ctx: StageContext) -> dict[str, Any]:
     volume = float(stats["final"]["volume_m3"])
     coacd = json.loads((collision / "params.json").read_text()) if (collision / "params.json").is_file() else None
     task = {
-        "format": TASK_FORMAT, "frames": int(len(demo.hand_joints)), "fps": demo.header.get("fps"),
+        "format": TASK_FORMAT, "usable": True, "frames": frames, "fps": demo.header.get("fps"),
         "frame": "table (z up, table top at z = 0), metres, radians",
         "robot": {"hand": spec.name, "agent_uid": spec.agent_uid, "urdf": str(spec.urdf),
                   "joint_names": header["joint_names"], "root_joints": list(spec.root_joints),

@@ -4,11 +4,13 @@ Input: build_task/ (the task directory). Outputs (egoaero.pipeline.outputs): POL
 contract's policy block (E_r, E_t, E_j, E_ft over successful rollouts, SR over all, with the policy kind and the
 thresholds); POLICY_ROLLOUTS, one record per rollout (seed, errors, success, steps, seconds);
 POLICY_TRAJECTORIES, the simulated object poses and robot keypoints of every rollout. The success thresholds are
-the metrics contract's (score.policy).
+the metrics contract's (score.policy). An unusable task (build_task says why) gets a policy block with no rollout
+and the reason, and no trajectories.
 """
 
 from __future__ import annotations
 
+import json
 import time
 from dataclasses import asdict
 from typing import Any
@@ -35,6 +37,14 @@ def _evaluate(ctx: StageContext) -> dict[str, Any]:
     task_dir = ctx.run.root / outputs.TASK_DIR
     if not (task_dir / "task.json").is_file():
         raise SequenceError(task_dir / "task.json", "missing: evaluate needs the build_task stage's task (run it first)")
+    head = json.loads((task_dir / "task.json").read_text())
+    if head.get("usable") is False:
+        # Nothing to simulate: the policy block says so (no errors, no SR) and why.
+        why = f"build_task: {head.get('reason')}"
+        print(f"evaluate: {why}; no rollout")
+        atomic_write_json(ctx.output(outputs.POLICY_METRICS), {"kind": cfg.kind, "n_rollouts": 0, "skipped": why})
+        atomic_write_json(ctx.output(outputs.POLICY_ROLLOUTS), {"kind": cfg.kind, "rollouts": [], "skipped": why})
+        return {"rollouts": 0, "kind": cfg.kind, "skipped": why}
     from egoaero.robot.env import make_env  # mani-skill: imported only where a simulation runs
 
     t0 = time.perf_counter()

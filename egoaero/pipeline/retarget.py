@@ -5,7 +5,7 @@ unchanged). Outputs (egoaero.pipeline.outputs): RETARGET_REFERENCE, the robot re
 positions in URDF order and their names, the root and finger joints apart, the base-link poses, valid and
 in-range flags); RETARGET_REPORT, robot and human fingertips and keypoints row by row (the metrics contract's
 retarget block); RETARGET_HEADER, the robot hand, its URDF and ManiSkill agent, the hand-to-robot offset and the
-solver settings.
+solver settings. A demo without any valid hand frame gets only the header, with usable: false and the reason.
 """
 
 from __future__ import annotations
@@ -38,7 +38,13 @@ def _retarget(ctx: StageContext) -> dict[str, Any]:
     side = str(demo.header.get("hand", "right"))
     spec = robot_hand(f"inspire_{side}" if cfg.hand == "auto" else cfg.hand)
     if not demo.hand_valid.any():
-        raise SequenceError(src, "the demo has no frame with a valid hand: nothing to retarget")
+        # A recording without a hand (depth only, or the estimator never found it) has nothing to retarget: said
+        # in the header and on stdout; no reference is written, so build_task marks its task unusable.
+        why = "the demo has no frame with a valid hand: nothing to retarget"
+        print(f"retarget: {why}")
+        atomic_write_json(ctx.output(outputs.RETARGET_HEADER), {"robot_hand": spec.name, "usable": False,
+                                                                "reason": why, "source": outputs.CONTACT_DEMO})
+        return {"frames": len(demo.hand_joints), "robot_hand": spec.name, "valid_frames": 0, "skipped": why}
     res = retarget(demo.hand_joints, demo.hand_valid, spec, cfg.retarget)
     names = list(res.joint_names)
     root = [names.index(n) for n in spec.root_joints]
@@ -54,7 +60,7 @@ def _retarget(ctx: StageContext) -> dict[str, Any]:
     tip = res.tip_errors()
     in_range_tip = tip[res.in_range]
     header = {
-        "robot_hand": spec.name, "agent_uid": spec.agent_uid, "urdf": str(spec.urdf), "fps": demo.header.get("fps"),
+        "usable": True, "robot_hand": spec.name, "agent_uid": spec.agent_uid, "urdf": str(spec.urdf), "fps": demo.header.get("fps"),
         "frames": len(res.qpos), "frame": "table", "joint_names": names, "root_joints": list(spec.root_joints),
         "wrist_joints_held_at_zero": list(spec.wrist_joints), "finger_joints": list(spec.finger_joints),
         "keypoints": {"robot": list(spec.tip_links) + list(spec.keypoint_links),

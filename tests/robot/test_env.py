@@ -115,3 +115,13 @@ def test_a_directory_without_a_task_fails_naming_the_file(tmp_path):
 
     with pytest.raises(SequenceError, match="task.json"):
         read_task(tmp_path)
+
+
+def test_an_unusable_task_is_refused_with_its_reason(tmp_path):
+    from egoaero.io import SequenceError
+    from egoaero.io.task import read_task
+
+    (tmp_path / "task.json").write_text(json.dumps({"format": TASK_FORMAT, "frames": 3, "usable": False,
+                                                    "reason": "no object mesh"}))
+    with pytest.raises(SequenceError, match="unusable: no object mesh"):
+        read_task(tmp_path)
