@@ -37,22 +37,17 @@ from mani_skill.utils.structs.pose import Pose
 from mani_skill.utils.structs.types import SceneConfig, SimConfig
 
 from egoaero.contact.gaps import batched_signed_distances
+from egoaero.geometry.so3 import quaternion_from_matrix
 from egoaero.geometry.surface import SurfaceSamples
 from egoaero.io.task import Task, read_task
 from egoaero.robot.config import EnvConfig
-from egoaero.robot.hand import robot_hand
+from egoaero.contact.regions import joint_fingers
+from egoaero.robot.hand import FINGERTIP_HUMAN, robot_hand
 from egoaero.timeline import hold_nearest
 
 ENV_ID = "EgoAeroTrack-v1"
 STAGES = ("tracking", "residual")
 _NEAR = 0.05  # metres: keypoints farther than this from every surface sample are "far" (+inf distance)
-
-
-def _quat_wxyz(R: np.ndarray) -> np.ndarray:
-    from scipy.spatial.transform import Rotation
-
-    q = Rotation.from_matrix(R).as_quat()  # xyzw
-    return np.concatenate([q[..., 3:], q[..., :3]], axis=-1)
 
 
 def rotation_distance(Ra: torch.Tensor, Rb: torch.Tensor) -> torch.Tensor:
@@ -84,7 +79,7 @@ class TaskReference:
         self.T = task.frames
         self.fps = task.fps
         self.object_pos, self.object_R = t(obj[:, :3, 3]), t(obj[:, :3, :3])
-        self.object_quat = t(_quat_wxyz(obj[:, :3, :3]))
+        self.object_quat = t(quaternion_from_matrix(obj[:, :3, :3]))  # (w, x, y, z), as ManiSkill
         self.object_vel = t(np.gradient(obj[:, :3, 3], axis=0) * task.fps)
         self.wrist_pos, self.wrist_R = t(wrist[:, :3, 3]), t(wrist[:, :3, :3])
         self.wrist_vel = t(np.gradient(wrist[:, :3, 3], axis=0) * task.fps)
@@ -175,7 +170,6 @@ class EgoAeroTrackEnv(BaseEnv):
         names = list(self.task.header["robot"]["joint_names"])
         robot = self.agent.robot
         active = [j.name for j in robot.get_active_joints()]
-        self._driven_names = names
         self._qpos_names = active
         tree = self.spec.tree
         self._tree = tree
@@ -188,8 +182,9 @@ class EgoAeroTrackEnv(BaseEnv):
         self._tip_links = [links[n] for n in self.spec.tip_links]
         self._keypoint_links = [links[n] for n in list(self.spec.tip_links) + list(self.spec.keypoint_links)]
         self._distal_links = [links[n] for n in self.spec.distal_links]
-        # the finger of each keypoint row: the tips, then the thumb MCP and IP, then the four PIPs
-        self._keypoint_finger = torch.as_tensor([0, 1, 2, 3, 4, 0, 0, 1, 2, 3, 4], device=self.device)
+        # the finger of each keypoint row (tips, then the intermediate keypoints), from their MANO joints
+        human = list(FINGERTIP_HUMAN) + list(self.spec.keypoint_human)
+        self._keypoint_finger = torch.as_tensor(joint_fingers()[human], device=self.device)
         self._base_link = links[self.spec.base_link]
         base_to_palm = np.linalg.inv(np.asarray(self.task.header["robot"]["palm_to_base"], float))
         self._base_to_palm = torch.as_tensor(base_to_palm, dtype=torch.float32, device=self.device)
@@ -212,7 +207,6 @@ class EgoAeroTrackEnv(BaseEnv):
         qpos = torch.as_tensor(self.driven_to_qpos(q0), dtype=torch.float32, device=self.device)
         self.agent.robot.set_qpos(qpos)
         self.agent.robot.set_qvel(torch.zeros_like(qpos))
-        self.agent.robot.set_drive_targets(qpos) if hasattr(self.agent.robot, "set_drive_targets") else None
         self.agent.controller.reset()
         noise = self.cfg.object_position_noise
         dxy = torch.as_tensor(gen.uniform(-noise, noise, (b, 2)), dtype=torch.float32, device=self.device)

@@ -65,19 +65,19 @@ def run_rollout(env, policy: Policy, seed: int) -> Rollout:
     obs, info = env.reset(seed=seed)
     poses, kps, frames = [], [], []
 
-    def record() -> None:
-        ev = u.evaluate()
+    def record(ev: dict) -> None:
+        """The state's measurements from the env's own per-step evaluation (its info), not a second one."""
         poses.append(ev["object_matrix"][0].cpu().numpy())
         kps.append(ev["keypoints"][0].cpu().numpy())
         frames.append(int(ev["frame"][0]))
 
-    record()
+    record(info)
     t0 = time.perf_counter()
     steps = 0
     for _ in range(u.ref.T - 1):
         obs, _, term, trunc, info = env.step(policy.act(u, obs))
         steps += 1
-        record()
+        record(info)
         if bool(term.any() or trunc.any()):
             break
     seconds = time.perf_counter() - t0
