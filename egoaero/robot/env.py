@@ -52,7 +52,7 @@ _NEAR = 0.05  # metres: keypoints farther than this from every surface sample ar
 
 def rotation_distance(Ra: torch.Tensor, Rb: torch.Tensor) -> torch.Tensor:
     """(N,) geodesic angle, radians, between rotation matrices (N,3,3)."""
-    c = (torch.einsum("nij,nij->n", Ra, Rb) - 1.0) / 2.0
+    c = ((Ra * Rb).sum(dim=(-2, -1)) - 1.0) / 2.0  # trace(Ra^T Rb); einsum costs 3x more on tiny CPU tensors
     return torch.arccos(torch.clamp(c, -1.0, 1.0))
 
 
@@ -87,6 +87,9 @@ class TaskReference:
         self.tips = self.keypoints[:, :5]
         self.robot_qpos = t(r["robot_qpos"])
         self.finger_contact = torch.as_tensor(r["finger_contact"].astype(bool), device=device)
+        # (T,9) position + 6-D rotation codes, the rows of the observation's future reference targets
+        self.wrist_code = torch.cat([self.wrist_pos, _six_d(self.wrist_R)], dim=-1)
+        self.object_code = torch.cat([self.object_pos, _six_d(self.object_R)], dim=-1)
 
 
 @register_env(ENV_ID, max_episode_steps=100_000)
@@ -155,6 +158,7 @@ class EgoAeroTrackEnv(BaseEnv):
         self._surface = SurfaceSamples.from_mesh(mesh, 4000, np.random.default_rng(0))
         self._shape_code = torch.as_tensor(self._basis_point_code(), dtype=torch.float32, device=self.device)
         self._map_joints()
+        self._ahead = torch.arange(1, self.cfg.future_frames + 1, device=self.device)[None]
 
     def _basis_point_code(self) -> np.ndarray:
         """(P,) distances from fixed basis points (a ball around the object's centre, object frame) to its surface."""
@@ -275,8 +279,21 @@ class EgoAeroTrackEnv(BaseEnv):
 
     def contact_forces(self) -> torch.Tensor:
         """(N,5) contact force magnitude, newtons, between each fingertip's distal link and the object."""
-        return torch.stack([torch.linalg.norm(self.scene.get_pairwise_contact_forces(link, self.obj), dim=-1)
-                            for link in self._distal_links], dim=1)
+        if self.gpu_sim_enabled:
+            return torch.stack([torch.linalg.norm(self.scene.get_pairwise_contact_forces(link, self.obj), dim=-1)
+                                for link in self._distal_links], dim=1)
+        # CPU simulation: one pass over the step's contacts for all five links (ManiSkill's pairwise query walks
+        # the whole contact list once per pair).
+        obj = self.obj._bodies[0].entity
+        row = {link._bodies[0].entity: i for i, link in enumerate(self._distal_links)}
+        impulse = np.zeros((5, 3))
+        for contact in self.scene.px.get_contacts():
+            a, b = contact.bodies[0].entity, contact.bodies[1].entity
+            i, sign = (row.get(a), 1.0) if b == obj else ((row.get(b), -1.0) if a == obj else (None, 0.0))
+            if i is not None:
+                impulse[i] += sign * np.sum([p.impulse for p in contact.points], axis=0)
+        force = np.linalg.norm(impulse, axis=1) / self.scene.px.timestep
+        return torch.as_tensor(force[None], dtype=torch.float32, device=self.device)
 
     def evaluate(self) -> dict[str, Any]:
         """Per-frame errors and the fail/success flags; also the step's measurements (keypoints, distances) that
@@ -297,29 +314,32 @@ class EgoAeroTrackEnv(BaseEnv):
         if not self.early_termination:
             fail = torch.zeros_like(fail)
         success = (self.elapsed_steps >= self.ref.T - 1) & ~fail
+        palm_p, palm_R = self.robot_palm()
         out = {"success": success, "fail": fail, "object_position_error": pos_err, "object_rotation_error": rot_err,
                "fingertip_error": tip_err, "penetration": penetration, "frame": f,
-               "keypoints": kp, "keypoint_distance": sd, "object_matrix": obj_T}
+               "keypoints": kp, "keypoint_distance": sd, "object_matrix": obj_T,
+               "palm_position": palm_p, "palm_rotation": palm_R}
         if self.stage == "residual":
             out["fingertip_force"] = self.contact_forces()  # once per step: the observation and the reward share it
         return out
 
     # --- observations --------------------------------------------------------------------------------------------
-    def _future(self, x: torch.Tensor) -> torch.Tensor:
-        f = self.frame[:, None] + torch.arange(1, self.cfg.future_frames + 1, device=self.device)[None]
-        return x[torch.clamp(f, max=self.ref.T - 1)].reshape(len(f), -1)
+    def _future(self, x: torch.Tensor, frame: torch.Tensor) -> torch.Tensor:
+        """(N, future_frames * x[0].numel()) the reference rows after each env's frame (N,), held at the last."""
+        f = torch.clamp(frame[:, None] + self._ahead, max=self.ref.T - 1)
+        return x[f].reshape(len(f), -1)
 
     def _get_obs_extra(self, info: dict):
-        r = self.ref
-        palm_p, palm_R = self.robot_palm()
+        r, f = self.ref, info["frame"]
+        palm_p, palm_R = info["palm_position"], info["palm_rotation"]
         kp = info["keypoints"]
         obs = {
-            "phase": (self.frame.float() / max(r.T - 1, 1))[:, None],
+            "phase": (f.float() / max(r.T - 1, 1))[:, None],
             "palm_pose": torch.cat([palm_p, _six_d(palm_R)], dim=-1),
             "keypoints": kp.reshape(len(palm_p), -1),
-            "ref_wrist": torch.cat([self._future(r.wrist_pos), self._future(_six_d(r.wrist_R))], dim=-1),
-            "ref_keypoints": self._future(r.keypoints),
-            "ref_robot_qpos": self._future(r.robot_qpos),
+            "ref_wrist": self._future(r.wrist_code, f),
+            "ref_keypoints": self._future(r.keypoints, f),
+            "ref_robot_qpos": self._future(r.robot_qpos, f),
         }
         if self.stage == "residual":
             obj_T = info["object_matrix"]
@@ -327,7 +347,7 @@ class EgoAeroTrackEnv(BaseEnv):
             obs.update({
                 "object_pose": torch.cat([obj_T[:, :3, 3], _six_d(obj_T[:, :3, :3])], dim=-1),
                 "object_velocity": torch.cat([self.obj.linear_velocity, self.obj.angular_velocity], dim=-1),
-                "ref_object": torch.cat([self._future(r.object_pos), self._future(_six_d(r.object_R))], dim=-1),
+                "ref_object": self._future(r.object_code, f),
                 "shape_code": self._shape_code.expand(len(palm_p), -1),
                 "fingertip_distance": tip_d,
                 "fingertip_force": info["fingertip_force"],
@@ -337,8 +357,8 @@ class EgoAeroTrackEnv(BaseEnv):
     # --- reward --------------------------------------------------------------------------------------------------
     def reward_terms(self, action: torch.Tensor, info: dict) -> dict[str, torch.Tensor]:
         """The paper's reward terms for the current state (each (N,))."""
-        w, r, f = self.cfg.rewards, self.ref, self.frame
-        palm_p, palm_R = self.robot_palm()
+        w, r, f = self.cfg.rewards, self.ref, info["frame"]
+        palm_p, palm_R = info["palm_position"], info["palm_rotation"]
         palm_v = self._base_link.linear_velocity
         r_wrist = torch.exp(-w.lambda_p * ((palm_p - r.wrist_pos[f]) ** 2).sum(-1)
                             - w.lambda_R * rotation_distance(palm_R, r.wrist_R[f]) ** 2

@@ -125,3 +125,23 @@ def test_an_unusable_task_is_refused_with_its_reason(tmp_path):
                                                     "reason": "no object mesh"}))
     with pytest.raises(SequenceError, match="unusable: no object mesh"):
         read_task(tmp_path)
+
+
+def test_fingertip_forces_match_maniskills_pairwise_query(task):
+    from mani_skill.utils.structs.pose import Pose
+
+    env = _env(task, stage="residual")
+    u = env.unwrapped
+    env.reset(seed=0)
+    tips = u.robot_keypoints()[0, :5]
+    # the box dropped onto the index and middle fingers rests on them for a few steps before it slides off
+    centre = (tips[1] + tips[2]) / 2 + torch.tensor([0.0, 0.0, 0.035])
+    u.obj.set_pose(Pose.create_from_pq(centre[None], torch.tensor([[1.0, 0, 0, 0]])))
+    for _ in range(2):
+        _, _, _, _, info = env.step(u.reference_action(u.frame + 1))
+    forces = info["fingertip_force"][0]
+    expected = torch.stack([torch.linalg.norm(u.scene.get_pairwise_contact_forces(link, u.obj), dim=-1)[0]
+                            for link in u._distal_links])
+    assert float(forces.max()) > 0.1
+    torch.testing.assert_close(forces, expected.float(), rtol=1e-5, atol=1e-6)
+    env.close()
