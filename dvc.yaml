@@ -175,12 +175,29 @@ stages:
         - robot
       outs:
         - runs/${key}/build_task
+  train_tracking:
+    foreach: ${sequences}
+    do:
+      cmd: python stages/train_tracking.py ${item.path} runs/${key}
+      deps:
+        - runs/${key}/build_task
+        - stages/train_tracking.py
+        - egoaero/robot
+        - egoaero/policy
+        - egoaero/pipeline/train_tracking.py
+      params:
+        - robot.env
+        - policy
+      outs:
+        - runs/${key}/train_tracking
   evaluate:
     foreach: ${sequences}
     do:
       cmd: python stages/evaluate.py ${item.path} runs/${key}
       deps:
         - runs/${key}/build_task
+        - runs/${key}/train_tracking
+        - egoaero/policy
         - stages/evaluate.py
         - egoaero/robot
         - egoaero/pipeline/evaluate.py

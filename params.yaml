@@ -417,6 +417,7 @@ robot:
     substeps: 4
     contact_offset: 0.005
     solver_position_iterations: 15
+    max_depenetration_velocity: 0.3
     future_frames: 3
     object_position_noise: 0.005
     object_yaw_noise_deg: 5.0
@@ -453,6 +454,33 @@ policy:
   kind: replay
   seeds: 10
   seed: 0
+  tracking:
+    bounds:
+      root_position: 0.02
+      root_rotation: 0.15
+      joints: 0.25
+    random_start: true
+  ppo:
+    num_envs: 4
+    total_steps: 120000
+    rollout_steps: 50
+    epochs: 5
+    minibatches: 4
+    learning_rate: 0.0003
+    gamma: 0.95
+    gae_lambda: 0.95
+    clip_coef: 0.2
+    value_coef: 0.5
+    entropy_coef: 0.0
+    max_grad_norm: 0.5
+    target_kl: 0.05
+    hidden:
+    - 256
+    - 256
+    init_log_std: -1.0
+    checkpoint_every: 5
+    torch_threads: 1
+    device: cpu
 score:
   auc_max_distance: 0.1
   mesh_samples: 20000

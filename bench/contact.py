@@ -32,7 +32,7 @@ import numpy as np
 import trimesh
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import DEFAULT_SET, add_set_arguments, sequence, to_world  # noqa: E402
+from common import add_set_arguments, sequence, to_world  # noqa: E402
 
 from egoaero.config import build_section, compose  # noqa: E402
 from egoaero.contact.config import ContactConfig  # noqa: E402

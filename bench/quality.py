@@ -34,8 +34,7 @@ sys.path.insert(0, str(ROOT))
 
 from egoaero.config import build  # noqa: E402
 from egoaero.demo.assemble import FORMAT, Demo  # noqa: E402
-from egoaero.demo.smoothing import smooth_translations  # noqa: E402
-from egoaero.geometry import se3, so3  # noqa: E402
+from egoaero.geometry import so3  # noqa: E402
 from egoaero.geometry.surface import SurfaceSamples  # noqa: E402
 from egoaero.hand.model import HandShape, OpenHand  # noqa: E402
 from egoaero.hand.skeleton import FINGER_BONES  # noqa: E402

@@ -99,11 +99,14 @@ def build(cls: type[T], mapping: Any, where: str) -> T:
         if dataclasses.is_dataclass(kind):
             values[name] = build(kind, value, f"{where}.{name}")
             continue
-        if typing.get_origin(kind) is tuple:  # tuple[float, ...]: a YAML list of numbers
+        if typing.get_origin(kind) is tuple:  # tuple[float, ...] / tuple[int, ...]: a YAML list of numbers
+            item = typing.get_args(kind)[0]
+            allowed = (int,) if item is int else (int, float)
             if not isinstance(value, (list, tuple)) or not all(
-                    isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
-                raise ConfigError(f"params: {where}.{name} must be a list of numbers, got {value!r}")
-            values[name] = tuple(float(v) for v in value)
+                    isinstance(v, allowed) and not isinstance(v, bool) for v in value):
+                what = "integers" if item is int else "numbers"
+                raise ConfigError(f"params: {where}.{name} must be a list of {what}, got {value!r}")
+            values[name] = tuple(item(v) for v in value)
             continue
         if kind is float and isinstance(value, int) and not isinstance(value, bool):
             value = float(value)

@@ -24,6 +24,8 @@ env:                        # the ManiSkill task EgoAeroTrack-v1 (egoaero/robot/
   contact_offset: 0.005     # metres, PhysX contact generation distance (ManiSkill's default 0.02 generates far more
                             # contact pairs with a hand near the table and a many-part object)
   solver_position_iterations: 15  # PhysX TGS position iterations (ManiSkill's default)
+  max_depenetration_velocity: 0.3  # m/s: a hand and an object that start overlapping separate gently (PhysX's
+                                   # default throws the hand metres away in one step)
   future_frames: 3          # reference frames ahead in the observation
   object_position_noise: 0.005   # metres, uniform x/y offset of the object at reset (rollout seeds)
   object_yaw_noise_deg: 5.0      # degrees, uniform yaw of the object at reset

@@ -47,6 +47,10 @@ def read_task(root: Path) -> Task:
         raise SequenceError(head, f"format must be {TASK_FORMAT}, got {header.get('format')!r}")
     if header.get("usable") is False:
         raise SequenceError(head, f"the task is marked unusable: {header.get('reason')}")
+    mount = np.asarray(header.get("robot", {}).get("root_frame", []), float)
+    if mount.shape != (4, 4):
+        raise SequenceError(head, "robot.root_frame must be a 4x4 pose (the articulation's mount, table frame); "
+                                  "rebuild the task with the build_task stage")
     ref_path = root / header.get("reference", "reference.npz")
     if not ref_path.is_file():
         raise SequenceError(ref_path, "missing: the task's reference arrays")

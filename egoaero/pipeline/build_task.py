@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import shutil
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -77,6 +78,7 @@ def _build_task(ctx: StageContext) -> dict[str, Any]:
         "robot": {"hand": spec.name, "agent_uid": spec.agent_uid, "urdf": str(spec.urdf),
                   "joint_names": header["joint_names"], "root_joints": list(spec.root_joints),
                   "finger_joints": list(spec.finger_joints), "palm_to_base": header["palm_to_base"],
+                  "root_frame": header["root_frame"],
                   "tip_links": list(spec.tip_links), "keypoint_links": list(spec.tip_links) + list(spec.keypoint_links),
                   "keypoint_human_mano_joints": header["keypoints"]["human_mano_joints"]},
         "object": {"visual": "object_visual.obj", "collision": [f"collision/{p.name}" for p in parts],
@@ -96,3 +98,11 @@ def _build_task(ctx: StageContext) -> dict[str, Any]:
 
 
 BUILD_TASK = Stage("build_task", _build_task)
+
+
+def task_directory(ctx: StageContext, stage: str) -> tuple[Path, dict[str, Any]]:
+    """build_task's task directory and its header; a missing task is one SequenceError naming it."""
+    task_dir = ctx.run.root / outputs.TASK_DIR
+    if not (task_dir / "task.json").is_file():
+        raise SequenceError(task_dir / "task.json", f"missing: {stage} needs the build_task stage's task (run it first)")
+    return task_dir, json.loads((task_dir / "task.json").read_text())

@@ -10,7 +10,6 @@ and the reason, and no trajectories.
 
 from __future__ import annotations
 
-import json
 import time
 from dataclasses import asdict
 from typing import Any
@@ -18,13 +17,15 @@ from typing import Any
 import numpy as np
 
 from egoaero.config import build_section
-from egoaero.io import SequenceError, atomic_save_npz, atomic_write_json
+from egoaero.io import atomic_save_npz, atomic_write_json
 from egoaero.metrics.policy import SuccessThresholds, is_success, policy_metrics
 from egoaero.pipeline import outputs
+from egoaero.pipeline.build_task import task_directory
 from egoaero.pipeline.retarget import robot_config
 from egoaero.pipeline.stage import Stage, StageContext
-from egoaero.robot.config import PolicyConfig
-from egoaero.robot.evaluate import make_policy, run_rollout
+from egoaero.policy.config import PolicyConfig
+from egoaero.policy.policies import make_policy
+from egoaero.robot.evaluate import run_rollout
 
 
 def _evaluate(ctx: StageContext) -> dict[str, Any]:
@@ -33,11 +34,7 @@ def _evaluate(ctx: StageContext) -> dict[str, Any]:
     tau = ctx.params["score"]["policy"]
     thresholds = SuccessThresholds(rot_deg=float(tau["rot_deg"]), trans_cm=float(tau["trans_cm"]),
                                    joint_cm=float(tau["joint_cm"]), fingertip_cm=float(tau["fingertip_cm"]))
-    policy = make_policy(cfg.kind)
-    task_dir = ctx.run.root / outputs.TASK_DIR
-    if not (task_dir / "task.json").is_file():
-        raise SequenceError(task_dir / "task.json", "missing: evaluate needs the build_task stage's task (run it first)")
-    head = json.loads((task_dir / "task.json").read_text())
+    task_dir, head = task_directory(ctx, "evaluate")
     if head.get("usable") is False:
         # Nothing to simulate: the policy block says so (no errors, no SR) and why.
         why = f"build_task: {head.get('reason')}"
@@ -45,6 +42,7 @@ def _evaluate(ctx: StageContext) -> dict[str, Any]:
         atomic_write_json(ctx.output(outputs.POLICY_METRICS), {"kind": cfg.kind, "n_rollouts": 0, "skipped": why})
         atomic_write_json(ctx.output(outputs.POLICY_ROLLOUTS), {"kind": cfg.kind, "rollouts": [], "skipped": why})
         return {"rollouts": 0, "kind": cfg.kind, "skipped": why}
+    policy = make_policy(cfg.kind, ctx.run.root)
     from egoaero.robot.env import make_env  # mani-skill: imported only where a simulation runs
 
     t0 = time.perf_counter()

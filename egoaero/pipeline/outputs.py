@@ -94,6 +94,10 @@ RETARGET_REPORT_KEYS = ("robot_tips", "human_tips", "robot_keypoints", "human_ke
 TASK_DIR = "build_task"
 TASK_HEADER = "build_task/task.json"
 TASK_REFERENCE = "build_task/reference.npz"
+# train_tracking (egoaero.pipeline.train_tracking): the stage I policy checkpoint (torch, egoaero.policy.ppo) and
+# its learning curve (JSON: curve [{iteration, steps, seconds, steps_per_s, reward, reward_<term>, success, ...}])
+TRACKING_POLICY = "train_tracking/policy.pt"
+TRACKING_CURVE = "train_tracking/curve.json"
 # evaluate: the policy block (JSON)
 POLICY_METRICS = "evaluate/policy_metrics.json"
 # evaluate: per-rollout records (JSON: kind, rollouts [{seed, E_r, E_t, E_j, E_ft, success, steps, seconds}]) and

@@ -67,6 +67,8 @@ def _retarget(ctx: StageContext) -> dict[str, Any]:
                       "human_mano_joints": [4, 8, 12, 16, 20] + list(spec.keypoint_human)},
         # the fixed hand-to-robot offset: the robot base link in the palm frame placed on the human's
         "palm_to_base": palm_to_base.tolist(),
+        # where the articulation is mounted (table frame): the root joints are relative to it
+        "root_frame": res.root_frame.tolist(),
         "settings": {k: getattr(cfg.retarget, k) for k in cfg.retarget.__dataclass_fields__},
         "source": outputs.CONTACT_DEMO,
     }

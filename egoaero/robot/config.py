@@ -78,6 +78,7 @@ class EnvConfig:
     contact_offset: float = 0.005     # metres, PhysX contact generation distance (ManiSkill's 0.02 doubles step time
                                       # with a hand near a table and a 16-part object)
     solver_position_iterations: int = 15
+    max_depenetration_velocity: float = 0.3  # m/s, how fast PhysX separates overlapping hand and object
     future_frames: int = 3            # reference frames ahead in the observation
     object_position_noise: float = 0.005   # metres, uniform in x and y at reset (rollout seeds)
     object_yaw_noise_deg: float = 5.0      # degrees, uniform about z at reset
@@ -107,16 +108,3 @@ class RobotConfig:
     object: ObjectPhysics = field(default_factory=ObjectPhysics)
     task: TaskConfig = field(default_factory=TaskConfig)
     env: EnvConfig = field(default_factory=EnvConfig)
-
-
-@dataclass(frozen=True)
-class PolicyConfig:
-    """The `policy` section: which policy, and how many evaluation rollouts."""
-
-    kind: str = "replay"
-    seeds: int = 10
-    seed: int = 0
-
-    def __post_init__(self) -> None:
-        if self.seeds < 1:
-            raise ValueError(f"policy.seeds must be >= 1, got {self.seeds}")

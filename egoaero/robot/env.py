@@ -11,8 +11,9 @@ frame rate and control step k is compared with reference frame k.
                         (human wrist pose, human keypoints, the retargeted joints); stage II (`stage="residual"`)
                         adds the object pose and velocity, its next reference poses, a basis-point shape code,
                         fingertip-object distances and fingertip contact forces
-    evaluate            per-frame errors; fail when the object, the hand or a non-contact penetration exceeds its
-                        threshold; success when the last reference frame is reached without failing
+    evaluate            per-frame errors; fail when the hand (stage I), or also the object or a non-contact
+                        penetration (stage II), exceeds its threshold; success when the last reference frame is
+                        reached without failing
     reward              the paper's terms (appendix "Reward Definitions"), each logged in info["reward_terms"]
 
 It runs with render_backend="none" (no GPU, no Vulkan); sim_backend comes from conf robot.env.
@@ -100,18 +101,22 @@ class EgoAeroTrackEnv(BaseEnv):
     SUPPORTED_REWARD_MODES = ("dense", "normalized_dense", "none")
 
     def __init__(self, *args, task_dir: str, stage: str = "tracking", config: EnvConfig | None = None,
-                 early_termination: bool = True, robot_uids: str | None = None, **kwargs) -> None:
+                 early_termination: bool = True, random_start: bool = False, robot_uids: str | None = None,
+                 **kwargs) -> None:
         if stage not in STAGES:
             raise ValueError(f"stage must be one of {', '.join(STAGES)}, got '{stage}'")
         self.task = read_task(task_dir)
         self.cfg = config or EnvConfig()
         self.stage = stage
         self.early_termination = early_termination  # off for evaluation: every rollout runs the whole reference
-        self.spec = robot_hand(self.task.header["robot"]["hand"])
+        # Reference-state initialization (training): each episode starts at a random frame of the clip, the hand
+        # at its retargeted joints there and the object at its reference pose, so every phase is practised.
+        self.random_start = random_start
+        self.hand_spec = robot_hand(self.task.header["robot"]["hand"])
         self._control_freq = int(round(self.task.fps))
         self._residual = None
         kwargs.setdefault("sim_backend", self.cfg.sim_backend)
-        super().__init__(*args, robot_uids=robot_uids or self.spec.agent_uid, **kwargs)
+        super().__init__(*args, robot_uids=robot_uids or self.hand_spec.agent_uid, **kwargs)
 
     # --- configuration -------------------------------------------------------------------------------------------
     @property
@@ -132,8 +137,10 @@ class EgoAeroTrackEnv(BaseEnv):
 
     # --- scene ---------------------------------------------------------------------------------------------------
     def _load_agent(self, options: dict):
-        # The root joints carry the table-frame pose, so the articulation itself sits at the table origin.
-        super()._load_agent(options, sapien.Pose())
+        # The root joints carry the pose relative to the task's root frame (egoaero.robot.retarget), where the
+        # articulation is mounted.
+        mount = np.asarray(self.task.header["robot"]["root_frame"], float)
+        super()._load_agent(options, sapien.Pose(mount[:3, 3], quaternion_from_matrix(mount[None, :3, :3])[0]))
 
     def _load_scene(self, options: dict):
         head = self.task.header["object"]
@@ -154,11 +161,17 @@ class EgoAeroTrackEnv(BaseEnv):
         self.ref = TaskReference(self.task, self.device)
         builder.initial_pose = sapien.Pose(self.ref.object_pos[0].cpu().numpy(), self.ref.object_quat[0].cpu().numpy())
         self.obj = builder.build(name="object")
+        # A reconstructed object and a retargeted hand can start overlapping (a reset at a grasp frame): PhysX's
+        # default depenetration speed then throws the hand metres away in one step.
+        bodies = list(self.obj._bodies) + [b for link in self.agent.robot.links for b in link._bodies]
+        for body in bodies:
+            body.max_depenetration_velocity = self.cfg.max_depenetration_velocity
         mesh = trimesh.load(self.task.path(head["visual"]), force="mesh")
         self._surface = SurfaceSamples.from_mesh(mesh, 4000, np.random.default_rng(0))
         self._shape_code = torch.as_tensor(self._basis_point_code(), dtype=torch.float32, device=self.device)
         self._map_joints()
         self._ahead = torch.arange(1, self.cfg.future_frames + 1, device=self.device)[None]
+        self._start = torch.zeros(self.num_envs, dtype=torch.long, device=self.device)  # (N,) episode start frames
 
     def _basis_point_code(self) -> np.ndarray:
         """(P,) distances from fixed basis points (a ball around the object's centre, object frame) to its surface."""
@@ -175,21 +188,22 @@ class EgoAeroTrackEnv(BaseEnv):
         robot = self.agent.robot
         active = [j.name for j in robot.get_active_joints()]
         self._qpos_names = active
-        tree = self.spec.tree
+        tree = self.hand_spec.tree
         self._tree = tree
         action_names: list[str] = []
         for ctrl in self.agent.controller.controllers.values():
             if ctrl.action_space.shape[0]:
                 action_names += [j.name for j in ctrl.joints]
         self._action_index = torch.as_tensor([names.index(n) for n in action_names], device=self.device)
+        self.action_joint_names: tuple[str, ...] = tuple(action_names)  # the pd_joint_pos action's components
         links = robot.links_map
-        self._tip_links = [links[n] for n in self.spec.tip_links]
-        self._keypoint_links = [links[n] for n in list(self.spec.tip_links) + list(self.spec.keypoint_links)]
-        self._distal_links = [links[n] for n in self.spec.distal_links]
+        self._tip_links = [links[n] for n in self.hand_spec.tip_links]
+        self._keypoint_links = [links[n] for n in list(self.hand_spec.tip_links) + list(self.hand_spec.keypoint_links)]
+        self._distal_links = [links[n] for n in self.hand_spec.distal_links]
         # the finger of each keypoint row (tips, then the intermediate keypoints), from their MANO joints
-        human = list(FINGERTIP_HUMAN) + list(self.spec.keypoint_human)
+        human = list(FINGERTIP_HUMAN) + list(self.hand_spec.keypoint_human)
         self._keypoint_finger = torch.as_tensor(joint_fingers()[human], device=self.device)
-        self._base_link = links[self.spec.base_link]
+        self._base_link = links[self.hand_spec.base_link]
         base_to_palm = np.linalg.inv(np.asarray(self.task.header["robot"]["palm_to_base"], float))
         self._base_to_palm = torch.as_tensor(base_to_palm, dtype=torch.float32, device=self.device)
 
@@ -207,7 +221,9 @@ class EgoAeroTrackEnv(BaseEnv):
     def _initialize_episode(self, env_idx: torch.Tensor, options: dict):
         b = len(env_idx)
         gen = self._episode_rng
-        q0 = self.ref.robot_qpos[0].cpu().numpy()[None].repeat(b, 0)
+        k = gen.randint(0, max(self.ref.T - 1, 1), b) if self.random_start else np.zeros(b, int)
+        self._start[env_idx] = torch.as_tensor(k, dtype=torch.long, device=self.device)
+        q0 = self.ref.robot_qpos.cpu().numpy()[k]
         qpos = torch.as_tensor(self.driven_to_qpos(q0), dtype=torch.float32, device=self.device)
         self.agent.robot.set_qpos(qpos)
         self.agent.robot.set_qvel(torch.zeros_like(qpos))
@@ -217,9 +233,10 @@ class EgoAeroTrackEnv(BaseEnv):
         yaw = np.deg2rad(gen.uniform(-self.cfg.object_yaw_noise_deg, self.cfg.object_yaw_noise_deg, b))
         qz = torch.as_tensor(np.stack([np.cos(yaw / 2), 0 * yaw, 0 * yaw, np.sin(yaw / 2)], 1), dtype=torch.float32,
                              device=self.device)
-        p = self.ref.object_pos[0].expand(b, 3).clone()
+        kt = self._start[env_idx]
+        p = self.ref.object_pos[kt].clone()
         p[:, :2] += dxy
-        q = _quat_mul(qz, self.ref.object_quat[0].expand(b, 4))
+        q = _quat_mul(qz, self.ref.object_quat[kt])
         self.obj.set_pose(Pose.create_from_pq(p, q))
         self.obj.set_linear_velocity(torch.zeros((b, 3), device=self.device))
         self.obj.set_angular_velocity(torch.zeros((b, 3), device=self.device))
@@ -240,7 +257,7 @@ class EgoAeroTrackEnv(BaseEnv):
     @property
     def frame(self) -> torch.Tensor:
         """(N,) the reference frame the current state is compared with."""
-        return torch.clamp(self.elapsed_steps.long(), 0, self.ref.T - 1)
+        return torch.clamp(self._start + self.elapsed_steps.long(), 0, self.ref.T - 1)
 
     def _positions(self, links) -> torch.Tensor:
         """(N,L,3) link origins, table frame."""
@@ -308,12 +325,17 @@ class EgoAeroTrackEnv(BaseEnv):
         # Non-contact penetration: a keypoint of a finger the reference does not have in contact, deep inside.
         free = ~self.ref.finger_contact[f][:, self._keypoint_finger]
         penetration = torch.where(free, -sd, torch.zeros_like(sd)).amax(dim=1).clamp(min=0)
-        fail = ((pos_err > self.cfg.max_object_position_error)
-                | (rot_err > np.deg2rad(self.cfg.max_object_rotation_error_deg))
-                | (tip_err > self.cfg.max_hand_error) | (penetration > self.cfg.max_penetration))
+        # a simulation that blew up (non-finite or metres-away keypoints) fails whatever the thresholds say
+        fail = ~(tip_err <= self.cfg.max_hand_error)
+        if self.stage == "residual":
+            # Stage I tracks the hand alone (the paper's pi_I has no object state); stage II answers for the object
+            # and for fingers that go through it.
+            fail |= ((pos_err > self.cfg.max_object_position_error)
+                     | (rot_err > np.deg2rad(self.cfg.max_object_rotation_error_deg))
+                     | (penetration > self.cfg.max_penetration))
         if not self.early_termination:
             fail = torch.zeros_like(fail)
-        success = (self.elapsed_steps >= self.ref.T - 1) & ~fail
+        success = (self._start + self.elapsed_steps >= self.ref.T - 1) & ~fail
         palm_p, palm_R = self.robot_palm()
         out = {"success": success, "fail": fail, "object_position_error": pos_err, "object_rotation_error": rot_err,
                "fingertip_error": tip_err, "penetration": penetration, "frame": f,

@@ -3,43 +3,18 @@
 Each rollout starts from a seeded reset (object pose noise and friction drawn by the env) and runs the whole
 reference without early termination; per rollout E_r, E_t, E_j (the robot keypoints against the corresponding
 human joints: fingertips, thumb MCP/IP, finger PIPs) and E_ft (fingertips) are averaged over its frames
-(egoaero.metrics.policy). The policies:
-
-    replay   the retarget-only baseline: the retargeted joint trajectory played open loop through the PD
-             controllers (ManipTrans reports 4.6% SR for it on OakInk-V2); the peer every learned policy must beat
+(egoaero.metrics.policy). The policies are egoaero.policy.policies'.
 """
 
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import Protocol
 
 import numpy as np
-import torch
 
 from egoaero.metrics.policy import RolloutErrors, rollout_errors
-
-POLICY_KINDS = ("replay",)
-
-
-class Policy(Protocol):
-    def act(self, env, obs) -> torch.Tensor:
-        """(N,A) the pd_joint_pos action for the env's current state."""
-
-
-class ReplayPolicy:
-    """Open-loop replay of the retargeted reference: the joint targets of the next reference frame."""
-
-    def act(self, env, obs) -> torch.Tensor:
-        return env.reference_action(env.frame + 1)
-
-
-def make_policy(kind: str) -> Policy:
-    if kind not in POLICY_KINDS:
-        raise ValueError(f"policy.kind must be one of {', '.join(POLICY_KINDS)} (the learned policies come with the "
-                         f"train_tracking/train_residual stages), got '{kind}'")
-    return ReplayPolicy()
+from egoaero.policy.policies import Policy
 
 
 @dataclass(frozen=True)

@@ -4,7 +4,9 @@
             is placed on the human's palm frame: base pose H_t = P_t^human  inv(P^robot) H^robot, a fixed,
             documented hand-to-robot offset (the robot's base link as seen from its own palm frame). The floating
             root carries the whole pose (wrist pitch/yaw held at 0), as root xyz and intrinsic XYZ Euler angles,
-            unwrapped over time (a jump of pi in a root target blows up the simulation).
+            unwrapped over time (a jump of pi in a root target blows up the simulation), relative to a root frame
+            (the articulation's mount) at the clip's mean root pose: the Euler chain then stays near 0, far from
+            its gimbal lock (middle angle at +-90 deg), where the PD-driven root joints spin up and explode.
     fingers position retargeting: per frame, the driven finger joints q_t minimise
                 sum_k w_k ||p_k(q_t) - x_k,t||^2 + lambda_t ||q_t - q_{t-1}||^2 (both neighbours, Jacobi)
             over the fingertips and intermediate keypoints (thumb MCP/IP, finger PIPs), in the table frame and
@@ -38,7 +40,9 @@ class Retargeted:
     """The robot reference trajectory (T frames, table frame, metres, radians).
 
     Attributes:
-        qpos: (T,D) driven joints in the URDF's order (joint_names): root, wrist (0), fingers.
+        qpos: (T,D) driven joints in the URDF's order (joint_names): root (relative to root_frame), wrist (0),
+            fingers.
+        root_frame: (4,4) where the articulation is mounted, table frame: the clip's mean root pose.
         joint_names: the D driven joint names.
         base_poses: (T,4,4) the robot base link (palm) pose, table frame.
         robot_tips / human_tips: (T,5,3) fingertips thumb..little.
@@ -50,6 +54,7 @@ class Retargeted:
     """
 
     qpos: np.ndarray
+    root_frame: np.ndarray
     joint_names: tuple[str, ...]
     base_poses: np.ndarray
     robot_tips: np.ndarray
@@ -80,6 +85,14 @@ def root_joint_values(root_poses: np.ndarray) -> np.ndarray:
     (T,4,4)."""
     angles = Rotation.from_matrix(root_poses[:, :3, :3]).as_euler("XYZ")
     return np.concatenate([root_poses[:, :3, 3], np.unwrap(angles, axis=0)], axis=1)
+
+
+def mean_root_frame(root_poses: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """(4,4) the mean (chordal L2) rotation and mean position of root poses (T,4,4) over the valid frames (T,)."""
+    frame = np.eye(4)
+    frame[:3, :3] = Rotation.from_matrix(root_poses[valid, :3, :3]).mean().as_matrix()
+    frame[:3, 3] = root_poses[valid, :3, 3].mean(axis=0)
+    return frame
 
 
 def retarget(human_joints: np.ndarray, valid: np.ndarray, spec: RobotHandSpec, cfg: RetargetConfig) -> Retargeted:
@@ -119,7 +132,7 @@ def retarget(human_joints: np.ndarray, valid: np.ndarray, spec: RobotHandSpec, c
 
     def residual(qq: np.ndarray) -> np.ndarray:
         """(N,3K) weighted residuals of configurations qq (N,D); N a multiple of T (copies of the frames)."""
-        p = tree.forward(qq, links)[:, :, :3, 3].reshape(-1, T, len(links), 3)
+        p = (tree.forward(qq, links)[:, :, :3, 3] @ Rm.T + tm).reshape(-1, T, len(links), 3)
         return ((p - target) * w[None, None, :, None]).reshape(len(qq), -1)
 
     def jacobian(r: np.ndarray) -> np.ndarray:
@@ -129,7 +142,10 @@ def retarget(human_joints: np.ndarray, valid: np.ndarray, spec: RobotHandSpec, c
         return ((residual(qq.reshape(D * T, -1)).reshape(D, T, -1) - r[None]) / _FD_STEP).transpose(1, 2, 0)
 
     base_poses = human_palm @ palm_to_base
-    q[:, root_idx] = root_joint_values(base_poses @ inverse(root_to_base))
+    root_poses = base_poses @ inverse(root_to_base)
+    root_frame = mean_root_frame(root_poses, valid)
+    Rm, tm = root_frame[:3, :3], root_frame[:3, 3]
+    q[:, root_idx] = root_joint_values(inverse(root_frame) @ root_poses)
     rows = np.arange(T)[:, None]
     n_nb = np.full(T, 2.0)  # temporal neighbours of each frame
     n_nb[[0, -1]] -= 1
@@ -154,7 +170,7 @@ def retarget(human_joints: np.ndarray, valid: np.ndarray, spec: RobotHandSpec, c
 
     if cfg.smoothing_window > 1:
         q[:, finger_idx] = smooth_on_segments(q[:, finger_idx], np.ones(T, bool), cfg.smoothing_window, np.ones(T))
-    robot = tree.forward(q, links)[:, :, :3, 3]
-    return Retargeted(qpos=q, joint_names=names, base_poses=base_poses, robot_tips=robot[:, :5],
+    robot = tree.forward(q, links)[:, :, :3, 3] @ Rm.T + tm
+    return Retargeted(qpos=q, root_frame=root_frame, joint_names=names, base_poses=base_poses, robot_tips=robot[:, :5],
                       human_tips=filled[:, list(FINGERTIP_HUMAN)], robot_keypoints=robot, human_keypoints=target,
                       valid=valid, in_range=in_range, seconds=time.perf_counter() - t0)

@@ -6,47 +6,10 @@ import json
 import numpy as np
 import pytest
 import torch
-import trimesh
+from conftest import T, write_still_task
 
 from egoaero.robot.config import EnvConfig
-from egoaero.robot.hand import FINGERTIP_HUMAN, PALM_HUMAN, palm_frames, robot_hand
 from egoaero.robot.task import TASK_FORMAT
-
-T = 20
-SPEC = robot_hand("inspire_right")
-
-
-def _write_task(root, object_jump: float = 0.0):
-    tree = SPEC.tree
-    names = tree.driven
-    q = np.zeros((T, len(names)))
-    root_idx = [names.index(n) for n in SPEC.root_joints]
-    q[:, root_idx[2]] = 0.15  # the hand 15 cm above the table, fingers level (along -y), clear of the box
-    q[:, root_idx[3]] = np.pi / 2
-    links = list(SPEC.palm_links) + list(SPEC.tip_links) + list(SPEC.keypoint_links)
-    p = tree.forward(q, links)[:, :, :3, 3]
-    box = trimesh.creation.box(extents=(0.05, 0.05, 0.05))
-    obj = np.tile(np.eye(4), (T, 1, 1))
-    obj[:, :3, 3] = [0.15, 0.0, 0.025]
-    obj[5:, 0, 3] += object_jump
-    (root / "collision").mkdir(parents=True)
-    box.export(root / "object_visual.obj")
-    box.export(root / "collision" / "part_000.obj")
-    keypoints = p[:, 5:]
-    np.savez(root / "reference.npz", object_poses=obj, object_valid=np.ones(T, bool),
-             wrist_poses=palm_frames(p[:, 0], p[:, 1:5]), human_tips=keypoints[:, :5], human_keypoints=keypoints,
-             hand_valid=np.ones(T, bool), robot_qpos=q, robot_base_poses=tree.forward(q, [SPEC.base_link])[:, 0],
-             contact_window=np.zeros(T, bool), grasp=np.zeros(T, bool), finger_contact=np.zeros((T, 5), bool))
-    from egoaero.robot.retarget import hand_offset
-
-    header = {"format": TASK_FORMAT, "frames": T, "fps": 30.0, "reference": "reference.npz",
-              "robot": {"hand": SPEC.name, "agent_uid": SPEC.agent_uid, "joint_names": list(names),
-                        "palm_to_base": hand_offset(SPEC)[0].tolist()},
-              "object": {"visual": "object_visual.obj", "collision": ["collision/part_000.obj"],
-                         "volume_m3": 0.05 ** 3, "mass_kg": 0.05, "static_friction": 1.0, "dynamic_friction": 0.8,
-                         "restitution": 0.0}}
-    (root / "task.json").write_text(json.dumps(header))
-    return root
 
 
 def _env(task, **kw):
@@ -57,7 +20,7 @@ def _env(task, **kw):
 
 @pytest.fixture(scope="module")
 def task(tmp_path_factory):
-    return _write_task(tmp_path_factory.mktemp("task") / "still")
+    return write_still_task(tmp_path_factory.mktemp("task") / "still")
 
 
 def test_replay_tracks_the_still_reference_and_rewards_are_terms_in_0_1(task):
@@ -91,8 +54,8 @@ def test_observation_stages_and_seeded_resets(task):
 
 
 def test_early_termination_when_the_object_reference_jumps(tmp_path):
-    task = _write_task(tmp_path / "jump", object_jump=0.2)
-    env = _env(task)
+    task = write_still_task(tmp_path / "jump", object_jump=0.2)
+    env = _env(task, stage="residual")
     u = env.unwrapped
     env.reset(seed=0)
     for step in range(1, T):
@@ -101,12 +64,13 @@ def test_early_termination_when_the_object_reference_jumps(tmp_path):
             break
     assert bool(info["fail"]) and step == 5
     env.close()
-    relaxed = _env(task, early_termination=False)
-    relaxed.reset(seed=0)
-    for _ in range(6):
-        _, _, term, _, info = relaxed.step(relaxed.unwrapped.reference_action(relaxed.unwrapped.frame + 1))
-    assert not bool(term) and not bool(info["fail"])
-    relaxed.close()
+    # without early termination (evaluation), and in stage I, which answers for the hand alone, the episode goes on
+    for relaxed in (_env(task, stage="residual", early_termination=False), _env(task, stage="tracking")):
+        relaxed.reset(seed=0)
+        for _ in range(6):
+            _, _, term, _, info = relaxed.step(relaxed.unwrapped.reference_action(relaxed.unwrapped.frame + 1))
+        assert not bool(term) and not bool(info["fail"])
+        relaxed.close()
 
 
 def test_a_directory_without_a_task_fails_naming_the_file(tmp_path):

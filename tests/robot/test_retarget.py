@@ -42,8 +42,19 @@ def test_robot_reachable_hands_are_recovered_exactly(name):
     np.testing.assert_allclose(res.qpos[:, fi], q[:, fi], atol=1e-6)
     assert np.nanmax(res.tip_errors()) < 1e-6 and res.in_range.all()
     # the root joints put the base link where the palm frame says, through the URDF's own chain
-    base = spec.tree.forward(res.qpos, [spec.base_link])[:, 0]
+    base = res.root_frame @ spec.tree.forward(res.qpos, [spec.base_link])[:, 0]
     np.testing.assert_allclose(base, res.base_poses, atol=1e-9)
+
+
+def test_the_root_frame_keeps_the_euler_chain_away_from_gimbal_lock():
+    spec = robot_hand("inspire_right")
+    names = list(spec.tree.driven)
+    q, fi = _random_q(spec, 20, np.random.default_rng(2))
+    ry = names.index(spec.root_joints[4])
+    q[:, ry] = -1.47 + 0.05 * np.sin(np.arange(20) / 3)  # the middle Euler angle near -90 deg: a locked chain
+    res = retarget(_robot_as_human(spec, q), np.ones(20, bool), spec, EXACT)
+    assert np.abs(res.qpos[:, ry]).max() < 0.2
+    assert np.nanmax(res.tip_errors()) < 1e-6
 
 
 def test_limits_hold_and_out_of_range_fingers_are_flagged():

@@ -1,0 +1,75 @@
+"""Stage I learning on the hand-made task: correction actions, PPO determinism and exact resume, the tracking
+policy in the evaluate stage's rollout."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import torch
+from conftest import write_still_task
+
+from egoaero.policy.config import CorrectionBounds, PolicyConfig, PPOConfig, TrackingConfig
+from egoaero.robot.config import EnvConfig
+
+SMALL = PPOConfig(num_envs=2, total_steps=40, rollout_steps=10, epochs=2, minibatches=2, hidden=(32, 32),
+                  checkpoint_every=1)
+
+
+@pytest.fixture(scope="module")
+def task(tmp_path_factory):
+    return write_still_task(tmp_path_factory.mktemp("task") / "still")
+
+
+def test_a_zero_correction_is_the_replay_and_a_full_one_moves_each_joint_by_its_bound(task):
+    from egoaero.policy.actions import corrected_action, correction_scale
+    from egoaero.robot.env import make_env
+
+    env = make_env(task, EnvConfig())
+    u = env.unwrapped
+    env.reset(seed=0)
+    bounds = CorrectionBounds(root_position=0.01, root_rotation=0.1, joints=0.2)
+    scale = correction_scale(u, bounds)
+    assert scale[:3].tolist() == pytest.approx([0.01] * 3) and scale[3:6].tolist() == pytest.approx([0.1] * 3)
+    assert scale[6:].tolist() == pytest.approx([0.2] * (len(scale) - 6))
+    ref = u.reference_action(u.frame + 1)
+    torch.testing.assert_close(corrected_action(u, torch.zeros(1, len(scale)), scale), ref)
+    torch.testing.assert_close(corrected_action(u, torch.full((1, len(scale)), 3.0), scale), ref + scale)  # clipped
+    env.close()
+
+
+def _train(task, resume, total_steps):
+    from egoaero.policy.train import train_tracking
+
+    cfg = PolicyConfig(kind="tracking", seed=3, tracking=TrackingConfig(),
+                       ppo=replace(SMALL, total_steps=total_steps))
+    return train_tracking(task, EnvConfig(), cfg, resume)
+
+
+def test_training_is_deterministic_and_a_killed_run_resumes_exactly(task, tmp_path):
+    whole = _train(task, tmp_path / "a.pt", 40)  # 2 iterations of 2 envs x 10 steps
+    assert whole.iteration == 2 and len(whole.curve) == 2
+    assert {"reward_wrist", "reward_finger", "reward_smooth", "success", "fail"} <= set(whole.curve[0])
+    # "killed" after the first iteration's checkpoint: a 1-iteration budget writes it, the 2-iteration run resumes
+    _train(task, tmp_path / "b.pt", 20)
+    resumed = _train(task, tmp_path / "b.pt", 40)
+    for a, b in zip(whole.model.state_dict().values(), resumed.model.state_dict().values()):
+        torch.testing.assert_close(a, b, rtol=0, atol=0)
+    assert [r["reward"] for r in whole.curve] == [r["reward"] for r in resumed.curve]
+
+
+def test_the_tracking_policy_rolls_out_from_its_checkpoint(task, tmp_path):
+    from egoaero.policy.policies import TrackingPolicy, make_policy
+    from egoaero.robot.env import make_env
+    from egoaero.robot.evaluate import run_rollout
+
+    ppo = _train(task, tmp_path / "c.pt", 20)
+    (tmp_path / "run" / "train_tracking").mkdir(parents=True)
+    ppo.save(tmp_path / "run" / "train_tracking" / "policy.pt")
+    policy = make_policy("tracking", tmp_path / "run")
+    assert isinstance(policy, TrackingPolicy)
+    env = make_env(task, EnvConfig(), early_termination=False, reward_mode="none")
+    rollout = run_rollout(env, policy, seed=0)
+    env.close()
+    assert rollout.steps == 19 and np.isfinite(rollout.errors.E_ft)
+    with pytest.raises(Exception, match="train_tracking"):
+        make_policy("tracking", tmp_path / "elsewhere")
