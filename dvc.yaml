@@ -184,12 +184,28 @@ stages:
         - stages/train_tracking.py
         - egoaero/robot
         - egoaero/policy
-        - egoaero/pipeline/train_tracking.py
+        - egoaero/pipeline/train_policy.py
       params:
         - robot.env
         - policy
       outs:
         - runs/${key}/train_tracking
+  train_residual:
+    foreach: ${sequences}
+    do:
+      cmd: python stages/train_residual.py ${item.path} runs/${key}
+      deps:
+        - runs/${key}/build_task
+        - runs/${key}/train_tracking
+        - stages/train_residual.py
+        - egoaero/robot
+        - egoaero/policy
+        - egoaero/pipeline/train_policy.py
+      params:
+        - robot.env
+        - policy
+      outs:
+        - runs/${key}/train_residual
   evaluate:
     foreach: ${sequences}
     do:
@@ -197,6 +213,7 @@ stages:
       deps:
         - runs/${key}/build_task
         - runs/${key}/train_tracking
+        - runs/${key}/train_residual
         - egoaero/policy
         - stages/evaluate.py
         - egoaero/robot

@@ -460,6 +460,12 @@ policy:
       root_rotation: 0.15
       joints: 0.25
     random_start: true
+  residual:
+    bounds:
+      root_position: 0.015
+      root_rotation: 0.1
+      joints: 0.3
+    random_start: true
   ppo:
     num_envs: 4
     total_steps: 120000

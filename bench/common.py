@@ -4,6 +4,7 @@ once and reused, the score stage's canonical-to-object alignment, means that ski
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import sys
 import time
@@ -12,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 BIN = Path(sys.executable).parent
+ROOT = Path(__file__).resolve().parents[1]
 # Objects x motions: every built-in object family, the low-texture ball included, all three motions.
 DEFAULT_SET = ("mug:pick_place", "bottle:pour", "box:push", "ball:pick_place", "can:pour", "banana:pick_place",
                "tool_handle:push", "jar:pour")
@@ -70,3 +72,25 @@ def linked_view(seq: Path, view: Path, leave_out: tuple[str, ...]) -> Path:
             if entry.name not in leave_out and not (view / entry.name).exists():
                 (view / entry.name).symlink_to(entry.resolve())
     return view
+
+
+def add_run_arguments(ap) -> None:
+    """--runs (the demo runs whose build_task/ a policy bench reads) and -o config overrides."""
+    ap.add_argument("--runs", nargs="+", type=Path,
+                    default=[ROOT / "runs" / f"demo_{n}" for n in ("mug", "bottle", "box")])
+    ap.add_argument("-o", "--override", action="append", default=[], help="config override (policy.key=value)")
+
+
+def scratch_task(run: Path, scratch: Path) -> Path:
+    """A scratch run holding a copy of `run`'s build_task/ (the stages write next to it, the demo stays as it is)."""
+    work = Path(scratch) / run.name
+    shutil.copytree(run / "build_task", work / "build_task")
+    return work
+
+
+def stage_child(name: str, run: Path, overrides: list[str]) -> tuple[float, float]:
+    """Run pipeline stage `name` on `run` in its own process, as DVC runs it; (wall seconds, peak RSS MB)."""
+    code = ("import sys; from pathlib import Path; from egoaero.config import compose; "
+            "from egoaero.pipeline import run_stage; "
+            f"run_stage('{name}', Path(sys.argv[1]), Path(sys.argv[2]), compose(sys.argv[3:]))")
+    return run_child([sys.executable, "-c", code, str(ROOT / "data" / run.name), str(run), *overrides])

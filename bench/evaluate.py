@@ -11,34 +11,24 @@ from __future__ import annotations
 
 import argparse
 import json
-import shutil
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import run_child  # noqa: E402
+from common import add_run_arguments, scratch_task, stage_child  # noqa: E402
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--runs", nargs="+", type=Path,
-                    default=[ROOT / "runs" / f"demo_{n}" for n in ("mug", "bottle", "box")])
-    ap.add_argument("-o", "--override", action="append", default=[], help="config override (policy.key=value)")
+    add_run_arguments(ap)
     args = ap.parse_args()
     rows, t0, peak = [], time.perf_counter(), 0.0
     with tempfile.TemporaryDirectory() as scratch:
         for run in args.runs:
-            work = Path(scratch) / run.name
-            shutil.copytree(run / "build_task", work / "build_task")
-            # The stage's own code in a child process (evaluate reads only the task directory of the run).
-            code = ("import sys; from pathlib import Path; from egoaero.config import compose; "
-                    "from egoaero.pipeline import run_stage; "
-                    "run_stage('evaluate', Path(sys.argv[1]), Path(sys.argv[2]), compose(sys.argv[3:]))")
-            seconds, rss = run_child([sys.executable, "-c", code, str(ROOT / "data" / run.name), str(work),
-                                      *args.override])
+            work = scratch_task(run, Path(scratch))
+            seconds, rss = stage_child("evaluate", work, args.override)  # evaluate reads only the task directory
             peak = max(peak, rss)
             block = json.loads((work / "evaluate" / "policy_metrics.json").read_text())
             record = json.loads((work / "evaluate" / "stage.json").read_text())

@@ -1,6 +1,7 @@
 # Policies, their training (train_tracking) and their evaluation (evaluate).
 kind: replay                # replay: the retarget-only baseline (open-loop retargeted joints through the PD
-                            # controllers); tracking: stage I, pi_I from train_tracking
+                            # controllers); tracking: stage I, pi_I from train_tracking; residual: stage I + the
+                            # stage II residual from train_residual
 seeds: 10                   # evaluation rollouts per task (reset noise and friction drawn per seed)
 seed: 0                     # rollout i uses seed + i; also the training seed
 tracking:                   # stage I: bounded corrections u in [-1,1] around the retargeted joint targets
@@ -9,7 +10,13 @@ tracking:                   # stage I: bounded corrections u in [-1,1] around th
     root_rotation: 0.15     # radians, the floating base's rotations
     joints: 0.25            # radians, the wrist and the driven finger joints
   random_start: true        # reference-state initialization at random phases of the clip while training
-ppo:                        # egoaero/policy/ppo.py; steps are control steps summed over the envs
+residual:                   # stage II: bounded residuals v in [-1,1] on top of the frozen pi_I
+  bounds:
+    root_position: 0.015
+    root_rotation: 0.1
+    joints: 0.3
+  random_start: true
+ppo:                        # egoaero/policy/ppo.py, both stages; steps are control steps summed over the envs
   num_envs: 4               # physx_cpu: one env process each (2 cores: 4 processes hide the pipe latency)
   total_steps: 120000
   rollout_steps: 50         # per env and iteration (short horizons; every iteration starts from seeded resets)

@@ -21,10 +21,10 @@ from egoaero.pipeline.retarget import RETARGET
 from egoaero.pipeline.stage import Stage, StageContext
 from egoaero.pipeline.reconstruct_object import RECONSTRUCT_OBJECT
 from egoaero.pipeline.track_object import TRACK_OBJECT
-from egoaero.pipeline.train_tracking import TRAIN_TRACKING
+from egoaero.pipeline.train_policy import TRAIN_RESIDUAL, TRAIN_TRACKING
 
 STAGES: tuple[Stage, ...] = (INGEST, HAND, EGO_MOTION, TRACK_OBJECT, RECONSTRUCT_OBJECT, ASSEMBLE, CONTACT_OPT, QUALITY,
-                             RETARGET, BUILD_TASK, TRAIN_TRACKING, EVALUATE)
+                             RETARGET, BUILD_TASK, TRAIN_TRACKING, TRAIN_RESIDUAL, EVALUATE)
 STAGE_NAMES: tuple[str, ...] = tuple(s.name for s in STAGES)
 
 

@@ -46,7 +46,7 @@ def _evaluate(ctx: StageContext) -> dict[str, Any]:
     from egoaero.robot.env import make_env  # mani-skill: imported only where a simulation runs
 
     t0 = time.perf_counter()
-    env = make_env(task_dir, robot.env, stage="tracking", early_termination=False, reward_mode="none",
+    env = make_env(task_dir, robot.env, stage=policy.stage, early_termination=False, reward_mode="none",
                    obs_mode="state")
     try:
         rollouts = []

@@ -98,6 +98,9 @@ TASK_REFERENCE = "build_task/reference.npz"
 # its learning curve (JSON: curve [{iteration, steps, seconds, steps_per_s, reward, reward_<term>, success, ...}])
 TRACKING_POLICY = "train_tracking/policy.pt"
 TRACKING_CURVE = "train_tracking/curve.json"
+# train_residual: the stage II residual policy and its learning curve (the same formats)
+RESIDUAL_POLICY = "train_residual/policy.pt"
+RESIDUAL_CURVE = "train_residual/curve.json"
 # evaluate: the policy block (JSON)
 POLICY_METRICS = "evaluate/policy_metrics.json"
 # evaluate: per-rollout records (JSON: kind, rollouts [{seed, E_r, E_t, E_j, E_ft, success, steps, seconds}]) and

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-POLICY_KINDS = ("replay", "tracking")
+POLICY_KINDS = ("replay", "tracking", "residual")
 
 
 @dataclass(frozen=True)
@@ -22,11 +22,16 @@ class CorrectionBounds:
 
 
 @dataclass(frozen=True)
-class TrackingConfig:
-    """Stage I, hand trajectory tracking pi_I(a^I | s^I)."""
+class LearningStage:
+    """One learning stage: stage I, hand trajectory tracking pi_I(a^I | s^I), or stage II, the object-contact
+    residual pi_R(Delta a^R | s^R, a^I) on the frozen pi_I (egoaero.policy.actions)."""
 
     bounds: CorrectionBounds = field(default_factory=CorrectionBounds)
     random_start: bool = True     # reference-state initialization at random phases of the clip while training
+
+
+def _residual_default() -> LearningStage:
+    return LearningStage(bounds=CorrectionBounds(root_position=0.015, root_rotation=0.1, joints=0.3))
 
 
 @dataclass(frozen=True)
@@ -64,10 +69,11 @@ class PPOConfig:
 class PolicyConfig:
     """The `policy` section: which policy evaluate rolls out, over how many seeds, and how it is trained."""
 
-    kind: str = "replay"          # replay (retarget-only baseline) | tracking (stage I, train_tracking)
+    kind: str = "replay"          # replay (retarget-only baseline) | tracking (stage I) | residual (stage I + II)
     seeds: int = 10
     seed: int = 0
-    tracking: TrackingConfig = field(default_factory=TrackingConfig)
+    tracking: LearningStage = field(default_factory=LearningStage)
+    residual: LearningStage = field(default_factory=_residual_default)
     ppo: PPOConfig = field(default_factory=PPOConfig)
 
     def __post_init__(self) -> None:

@@ -238,3 +238,15 @@ def load_checkpoint(path: Path) -> dict[str, Any]:
     if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
         raise ValueError(f"{path}: not an EgoAERO policy checkpoint (format {CHECKPOINT_FORMAT} expected)")
     return state
+
+
+def load_actor(path: Path, stage: str) -> tuple[ActorCritic, dict[str, Any]]:
+    """The trained actor-critic (eval mode) of a `stage` ("tracking" / "residual") checkpoint, and its meta."""
+    state = load_checkpoint(path)
+    if state.get("meta", {}).get("stage") != stage:
+        raise ValueError(f"{path}: not a {stage} policy (it says {state.get('meta', {}).get('stage')!r})")
+    cfg = state["config"]
+    model = ActorCritic(state["obs_dim"], state["act_dim"], tuple(cfg["hidden"]), cfg["init_log_std"])
+    model.load_state_dict(state["model"])
+    model.eval()
+    return model, state["meta"]

@@ -11,8 +11,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from egoaero.policy.actions import ReferenceCorrection
-from egoaero.policy.config import CorrectionBounds
+from egoaero.policy.actions import ActionSpec, policy_env
 from egoaero.robot.config import EnvConfig
 
 
@@ -45,23 +44,27 @@ class TrainingInfo(gym.Wrapper):
         return obs, {}
 
 
-def training_env(task_dir: Path, env_cfg: EnvConfig, stage: str, bounds: CorrectionBounds, random_start: bool,
-                 **kwargs) -> gym.Env:
-    """An EgoAeroTrack env with correction actions and lean infos (dense reward, state observations)."""
+def training_env(task_dir: Path, env_cfg: EnvConfig, spec: ActionSpec, random_start: bool,
+                 **kwargs) -> tuple[gym.Env, gym.Wrapper]:
+    """(the env to step, its policy view) for a learning stage: the stage's observations and actions, dense
+    reward, lean infos."""
     from egoaero.robot.env import make_env
 
-    env = make_env(task_dir, env_cfg, stage=stage, random_start=random_start, reward_mode="dense", **kwargs)
-    return TrainingInfo(ReferenceCorrection(env, bounds))
+    env = make_env(task_dir, env_cfg, stage=spec.stage, random_start=random_start, reward_mode="dense", **kwargs)
+    view = policy_env(env, spec)
+    return TrainingInfo(view), view
 
 
-def _worker(task_dir: Path, env_cfg: EnvConfig, stage: str, bounds: CorrectionBounds, random_start: bool):
+def _worker(task_dir: Path, env_cfg: EnvConfig, spec: ActionSpec, random_start: bool):
     def make() -> gym.Env:
         from mani_skill.utils.wrappers.gymnasium import CPUGymWrapper
 
         torch.set_num_threads(1)  # one core per env process
-        env = CPUGymWrapper(training_env(task_dir, env_cfg, stage, bounds, random_start))
-        # the corrections' [-1, 1] box (CPUGymWrapper copies the joint targets' box from the unwrapped env)
-        env.action_space = gym.spaces.Box(-1.0, 1.0, env.action_space.shape, np.float32)
+        env, view = training_env(task_dir, env_cfg, spec, random_start)
+        env = CPUGymWrapper(env)
+        # the policy's spaces (CPUGymWrapper copies the unwrapped env's joint-target and observation boxes)
+        env.action_space = view.single_action_space
+        env.observation_space = view.single_observation_space
         return env
 
     return make
@@ -70,11 +73,11 @@ def _worker(task_dir: Path, env_cfg: EnvConfig, stage: str, bounds: CorrectionBo
 class CpuVecEnv:
     """N physx_cpu envs, one process each (gymnasium AsyncVectorEnv, same-step autoreset)."""
 
-    def __init__(self, task_dir: Path, env_cfg: EnvConfig, stage: str, bounds: CorrectionBounds, random_start: bool,
-                 num_envs: int, device: torch.device) -> None:
+    def __init__(self, task_dir: Path, env_cfg: EnvConfig, spec: ActionSpec, random_start: bool, num_envs: int,
+                 device: torch.device) -> None:
         from gymnasium.vector import AsyncVectorEnv, AutoresetMode
 
-        fns = [_worker(task_dir, env_cfg, stage, bounds, random_start) for _ in range(num_envs)]
+        fns = [_worker(task_dir, env_cfg, spec, random_start) for _ in range(num_envs)]
         self.venv = AsyncVectorEnv(fns, autoreset_mode=AutoresetMode.SAME_STEP, context="forkserver")
         self.num_envs = num_envs
         self.device = device
@@ -112,16 +115,16 @@ class CpuVecEnv:
 class GpuVecEnv:
     """N envs batched in one physx_cuda scene (ManiSkillVectorEnv, same-step autoreset)."""
 
-    def __init__(self, task_dir: Path, env_cfg: EnvConfig, stage: str, bounds: CorrectionBounds, random_start: bool,
-                 num_envs: int, device: torch.device) -> None:
+    def __init__(self, task_dir: Path, env_cfg: EnvConfig, spec: ActionSpec, random_start: bool, num_envs: int,
+                 device: torch.device) -> None:
         from mani_skill.vector.wrappers.gymnasium import ManiSkillVectorEnv
 
-        env = training_env(task_dir, env_cfg, stage, bounds, random_start, num_envs=num_envs)
+        env, view = training_env(task_dir, env_cfg, spec, random_start, num_envs=num_envs)
         self.venv = ManiSkillVectorEnv(env, num_envs, auto_reset=True, ignore_terminations=False)
         self.num_envs = num_envs
         self.device = device
-        self.obs_dim = int(np.prod(self.venv.single_observation_space.shape))
-        self.act_dim = int(np.prod(env.unwrapped.single_action_space.shape))
+        self.obs_dim = int(np.prod(view.single_observation_space.shape))
+        self.act_dim = int(np.prod(view.single_action_space.shape))
 
     def reset(self, seed: int) -> torch.Tensor:
         obs, _ = self.venv.reset(seed=seed)
@@ -139,8 +142,8 @@ class GpuVecEnv:
         self.venv.close()
 
 
-def make_vec_env(task_dir: Path, env_cfg: EnvConfig, stage: str, bounds: CorrectionBounds, random_start: bool,
-                 num_envs: int, device: torch.device) -> CpuVecEnv | GpuVecEnv:
+def make_vec_env(task_dir: Path, env_cfg: EnvConfig, spec: ActionSpec, random_start: bool, num_envs: int,
+                 device: torch.device) -> CpuVecEnv | GpuVecEnv:
     """The training envs of robot.env.sim_backend (physx_cpu: processes, physx_cuda: one batched scene)."""
     cls = GpuVecEnv if env_cfg.sim_backend in ("physx_cuda", "gpu") else CpuVecEnv
-    return cls(Path(task_dir), env_cfg, stage, bounds, random_start, num_envs, device)
+    return cls(Path(task_dir), env_cfg, spec, random_start, num_envs, device)

@@ -313,36 +313,33 @@ class EgoAeroTrackEnv(BaseEnv):
         return torch.as_tensor(force[None], dtype=torch.float32, device=self.device)
 
     def evaluate(self) -> dict[str, Any]:
-        """Per-frame errors and the fail/success flags; also the step's measurements (keypoints, distances) that
-        the observation and the reward reuse."""
+        """Per-frame errors and the fail/success flags; also the step's measurements (keypoints, palm frame, and in
+        stage II the keypoint-surface distances and fingertip forces) that the observation and the reward reuse."""
         f = self.frame
         obj_T = self._matrix(self.obj)
         pos_err = torch.linalg.norm(obj_T[:, :3, 3] - self.ref.object_pos[f], dim=-1)
         rot_err = rotation_distance(obj_T[:, :3, :3], self.ref.object_R[f])
         kp = self.robot_keypoints()
         tip_err = torch.linalg.norm(kp[:, :5] - self.ref.tips[f], dim=-1).mean(dim=-1)
-        sd = self.keypoint_distances(kp, obj_T)
-        # Non-contact penetration: a keypoint of a finger the reference does not have in contact, deep inside.
-        free = ~self.ref.finger_contact[f][:, self._keypoint_finger]
-        penetration = torch.where(free, -sd, torch.zeros_like(sd)).amax(dim=1).clamp(min=0)
+        palm_p, palm_R = self.robot_palm()
+        out = {"object_position_error": pos_err, "object_rotation_error": rot_err, "fingertip_error": tip_err,
+               "frame": f, "keypoints": kp, "object_matrix": obj_T, "palm_position": palm_p, "palm_rotation": palm_R}
         # a simulation that blew up (non-finite or metres-away keypoints) fails whatever the thresholds say
         fail = ~(tip_err <= self.cfg.max_hand_error)
         if self.stage == "residual":
             # Stage I tracks the hand alone (the paper's pi_I has no object state); stage II answers for the object
-            # and for fingers that go through it.
+            # and for fingers that go through it, and measures what its observation and reward need.
+            sd = self.keypoint_distances(kp, obj_T)
+            # Non-contact penetration: a keypoint of a finger the reference does not have in contact, deep inside.
+            free = ~self.ref.finger_contact[f][:, self._keypoint_finger]
+            penetration = torch.where(free, -sd, torch.zeros_like(sd)).amax(dim=1).clamp(min=0)
             fail |= ((pos_err > self.cfg.max_object_position_error)
                      | (rot_err > np.deg2rad(self.cfg.max_object_rotation_error_deg))
                      | (penetration > self.cfg.max_penetration))
+            out.update(penetration=penetration, keypoint_distance=sd, fingertip_force=self.contact_forces())
         if not self.early_termination:
             fail = torch.zeros_like(fail)
-        success = (self._start + self.elapsed_steps >= self.ref.T - 1) & ~fail
-        palm_p, palm_R = self.robot_palm()
-        out = {"success": success, "fail": fail, "object_position_error": pos_err, "object_rotation_error": rot_err,
-               "fingertip_error": tip_err, "penetration": penetration, "frame": f,
-               "keypoints": kp, "keypoint_distance": sd, "object_matrix": obj_T,
-               "palm_position": palm_p, "palm_rotation": palm_R}
-        if self.stage == "residual":
-            out["fingertip_force"] = self.contact_forces()  # once per step: the observation and the reward share it
+        out.update(success=(self._start + self.elapsed_steps >= self.ref.T - 1) & ~fail, fail=fail)
         return out
 
     # --- observations --------------------------------------------------------------------------------------------

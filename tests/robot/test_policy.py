@@ -1,5 +1,5 @@
-"""Stage I learning on the hand-made task: correction actions, PPO determinism and exact resume, the tracking
-policy in the evaluate stage's rollout."""
+"""Policy learning on the hand-made task: correction and residual actions, PPO determinism and exact resume, the
+learned policies in the evaluate stage's rollout."""
 
 from dataclasses import replace
 
@@ -8,7 +8,7 @@ import pytest
 import torch
 from conftest import write_still_task
 
-from egoaero.policy.config import CorrectionBounds, PolicyConfig, PPOConfig, TrackingConfig
+from egoaero.policy.config import CorrectionBounds, PolicyConfig, PPOConfig
 from egoaero.robot.config import EnvConfig
 
 SMALL = PPOConfig(num_envs=2, total_steps=40, rollout_steps=10, epochs=2, minibatches=2, hidden=(32, 32),
@@ -37,12 +37,11 @@ def test_a_zero_correction_is_the_replay_and_a_full_one_moves_each_joint_by_its_
     env.close()
 
 
-def _train(task, resume, total_steps):
-    from egoaero.policy.train import train_tracking
+def _train(task, resume, total_steps, stage="tracking", tracking=None):
+    from egoaero.policy.train import train_policy
 
-    cfg = PolicyConfig(kind="tracking", seed=3, tracking=TrackingConfig(),
-                       ppo=replace(SMALL, total_steps=total_steps))
-    return train_tracking(task, EnvConfig(), cfg, resume)
+    cfg = PolicyConfig(kind=stage, seed=3, ppo=replace(SMALL, total_steps=total_steps))
+    return train_policy(task, EnvConfig(), cfg, stage, resume, tracking)
 
 
 def test_training_is_deterministic_and_a_killed_run_resumes_exactly(task, tmp_path):
@@ -73,3 +72,36 @@ def test_the_tracking_policy_rolls_out_from_its_checkpoint(task, tmp_path):
     assert rollout.steps == 19 and np.isfinite(rollout.errors.E_ft)
     with pytest.raises(Exception, match="train_tracking"):
         make_policy("tracking", tmp_path / "elsewhere")
+
+
+def test_stage_II_observations_start_with_stage_I_ones(task):
+    from egoaero.robot.env import make_env
+
+    a, b = make_env(task, EnvConfig(), stage="tracking"), make_env(task, EnvConfig(), stage="residual")
+    oa, _ = a.reset(seed=5)
+    ob, _ = b.reset(seed=5)
+    torch.testing.assert_close(ob[:, :oa.shape[1]], oa)  # what lets the frozen pi_I read a stage II observation
+    a.close()
+    b.close()
+
+
+def test_the_residual_trains_on_the_frozen_tracking_policy_and_rolls_out(task, tmp_path):
+    from egoaero.policy.policies import ResidualPolicy, make_policy
+    from egoaero.robot.env import make_env
+    from egoaero.robot.evaluate import run_rollout
+
+    run = tmp_path / "run"
+    (run / "train_tracking").mkdir(parents=True)
+    (run / "train_residual").mkdir()
+    _train(task, tmp_path / "t.pt", 20).save(run / "train_tracking" / "policy.pt")
+    with pytest.raises(Exception, match="train_residual"):
+        make_policy("residual", run)
+    res = _train(task, tmp_path / "r.pt", 20, "residual", run / "train_tracking" / "policy.pt")
+    assert res.meta["stage"] == "residual" and "reward_object" in res.curve[0]
+    res.save(run / "train_residual" / "policy.pt")
+    policy = make_policy("residual", run)
+    assert isinstance(policy, ResidualPolicy) and policy.stage == "residual"
+    env = make_env(task, EnvConfig(), stage="residual", early_termination=False, reward_mode="none")
+    rollout = run_rollout(env, policy, seed=0)
+    env.close()
+    assert rollout.steps == 19 and np.isfinite(rollout.errors.E_t)
