@@ -498,3 +498,4 @@ score:
     trans_cm: 3.0
     joint_cm: 8.0
     fingertip_cm: 6.0
+experiment_name: default

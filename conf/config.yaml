@@ -15,3 +15,6 @@ defaults:
   - policy: default
   - score: default
   - _self_
+
+# the Table 1 row this configuration is (conf/experiment/: +experiment=<row> sets it with the row's overrides)
+experiment_name: default

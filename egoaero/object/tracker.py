@@ -26,7 +26,8 @@ from egoaero.object.pose_graph import FeatureEdge, GraphNode, GraphSolution, Pos
 from egoaero.object.result import FrameResult, TrackStatus
 from egoaero.object.tsdf import TSDFVolume
 
-METHODS = ("memory_pool", "frame_to_frame", "icp")
+# "gt" is no tracker: the oracle object poses of gt/ (the paper's "with object CAD" row, egoaero.pipeline.track_object)
+METHODS = ("memory_pool", "frame_to_frame", "icp", "gt")
 
 
 @dataclass(frozen=True)
@@ -512,6 +513,8 @@ class IcpBaseline:
 
 def make_tracker(cfg: TrackerConfig, hand: HandMotionPrior | None = None) -> Tracker:
     """The tracker `tracker.method` names (only the memory-pool method uses a hand track)."""
+    if cfg.method == "gt":
+        raise ValueError("tracker.method=gt is the oracle poses of gt/, not a tracker (egoaero.pipeline.track_object)")
     if cfg.method == "memory_pool":
         return MemoryPoolTracker(cfg, hand)
     return FrameToFrameTracker(cfg) if cfg.method == "frame_to_frame" else IcpBaseline(cfg)

@@ -14,8 +14,9 @@ import time
 from typing import Any
 
 import numpy as np
+import trimesh
 
-from egoaero.config import build_section
+from egoaero.config import ConfigError, build_section
 from egoaero.io import Sequence, SequenceError, atomic_write_json
 from egoaero.object.observation import ObservationConfig, observe
 from egoaero.object.result import TrackStatus
@@ -64,8 +65,23 @@ def _with_tracked_frames(ctx: StageContext, frames: np.ndarray, poses: np.ndarra
             np.concatenate([poses, tracked[extra].reshape(-1, 4, 4)])[order])
 
 
+def _oracle_mesh(ctx: StageContext, cfg: ReconConfig) -> trimesh.Trimesh:
+    """gt/object_mesh.obj for recon.method=cad; it is in the frame of gt's object poses, so the poses must be the
+    oracle's too (tracker.method=gt)."""
+    if tracker_config(ctx.params).method != "gt":
+        raise ConfigError("recon.method=cad (the oracle mesh) needs tracker.method=gt: the mesh is in the frame of "
+                          "gt's object poses, not of a tracker's canonical frame")
+    gt = Sequence.open(ctx.sequence).gt
+    path = None if gt is None else gt.object_mesh
+    if path is None:
+        raise SequenceError(ctx.sequence / "gt" / "object_mesh.obj", "missing: recon.method=cad needs the object mesh")
+    return trimesh.load(path, force="mesh")
+
+
 def _reconstruct_object(ctx: StageContext) -> dict[str, Any]:
     cfg = recon_config(ctx.params)
+    if cfg.method == "cad":
+        return _write_meshes(ctx, cfg, _oracle_mesh(ctx, cfg), None, None, {"keyframes": 0}, {})
     observation = tracker_config(ctx.params).observation
     path = ctx.run.root / outputs.OBJECT_KEYFRAMES
     if not path.is_file():
@@ -88,8 +104,17 @@ def _reconstruct_object(ctx: StageContext) -> dict[str, Any]:
     coarse, info = coarse_mesh(views, cfg)
     t2 = time.perf_counter()
     final, aligned = refine(coarse, cfg)
+    info = {"keyframes": len(views), **info}
+    return _write_meshes(ctx, cfg, final, coarse, aligned, info, {"views": round(t1 - t0, 3),
+                         "coarse_mesh": round(t2 - t1, 3), "refine": round(time.perf_counter() - t2, 3)})
+
+
+def _write_meshes(ctx: StageContext, cfg: ReconConfig, final: trimesh.Trimesh, coarse: trimesh.Trimesh | None,
+                  aligned: Any, info: dict[str, Any], seconds: dict[str, float]) -> dict[str, Any]:
+    """M_O, M_coarse (M_O itself when there is none), the coacd parts and the stats."""
+    t0 = time.perf_counter()
+    coarse = final if coarse is None else coarse
     parts = decompose(final, cfg.coacd)
-    t3 = time.perf_counter()
     coarse.export(ctx.output(outputs.OBJECT_COARSE_MESH))
     final.export(ctx.output(outputs.OBJECT_MESH))
     collision = ctx.output(outputs.OBJECT_COLLISION_DIR)
@@ -97,10 +122,9 @@ def _reconstruct_object(ctx: StageContext) -> dict[str, Any]:
     for k, part in enumerate(parts):
         part.export(collision / f"part_{k:03d}.obj")
     atomic_write_json(collision / "params.json", dataclasses.asdict(cfg.coacd))
-    stats = {"method": cfg.method, "refine": cfg.refine, "keyframes": len(views), "coarse": mesh_stats(coarse),
-             "final": mesh_stats(final), "convex_parts": len(parts), **info,
-             "seconds": {"views": round(t1 - t0, 3), "coarse_mesh": round(t2 - t1, 3),
-                         "refine_and_decompose": round(t3 - t2, 3)}}
+    stats = {"method": cfg.method, "refine": cfg.refine, "coarse": mesh_stats(coarse), "final": mesh_stats(final),
+             "convex_parts": len(parts), **info,
+             "seconds": {**seconds, "decompose": round(time.perf_counter() - t0, 3)}}
     if aligned is not None:
         stats["alignment"] = {"scale": aligned.transform.scale, "trimmed_mm": aligned.trimmed_mm}
     atomic_write_json(ctx.output(outputs.OBJECT_MESH_STATS), stats)

@@ -112,10 +112,36 @@ def track_sequence(seq: Sequence, cfg: TrackerConfig, progress: Callable[[int, i
         keyframes=keyframes, field=field_arrays, cloud=cloud, seconds={k: round(v, 3) for k, v in seconds.items()})
 
 
+def oracle_tracking(seq: Sequence, keyframes: int) -> TrackingOutput:
+    """The oracle (tracker.method=gt, the "with object CAD" ablation): gt/object_poses for every frame, status
+    TRACKED, and `keyframes` evenly spaced frames where the object is visible as the memory pool (for a
+    reconstruction from oracle poses); no fused field."""
+    gt = seq.gt
+    poses = None if gt is None else gt.object_poses
+    if poses is None:
+        raise SequenceError(seq.path / "gt" / "object_poses.npy",
+                            "missing: tracker.method=gt (the oracle object poses) needs it")
+    T = seq.num_frames
+    visible = np.ones(T, bool)
+    if gt.path("object_visibility").exists():
+        visible = np.asarray(gt.load("object_visibility"), float).reshape(T) > 0.5
+    frames = np.flatnonzero(visible)
+    frames = frames[np.linspace(0, len(frames) - 1, min(keyframes, len(frames))).astype(int)] if len(frames) else frames
+    return TrackingOutput(
+        poses=np.asarray(poses, float), status=np.full(T, TrackStatus.TRACKED.value, np.int8),
+        residual_mm=np.zeros(T), inlier_ratio=np.ones(T), confidence=np.ones(T), matches=np.zeros(T, int),
+        reason=np.full(T, -1, np.int8),
+        keyframes={"frames": frames.astype(np.int64), "poses": np.asarray(poses, float)[frames],
+                   "quality": np.ones(len(frames))}, field=None, cloud=None)
+
+
 def _track_object(ctx: StageContext) -> dict[str, Any]:
     cfg = tracker_config(ctx.params)
     seq = Sequence.open(ctx.sequence)
-    out = track_sequence(seq, cfg, progress_printer("track_object"))
+    if cfg.method == "gt":
+        out = oracle_tracking(seq, cfg.memory_pool.max_keyframes)
+    else:
+        out = track_sequence(seq, cfg, progress_printer("track_object"))
     atomic_save_npy(ctx.output(outputs.OBJECT_POSES), out.poses)
     atomic_save_npy(ctx.output(outputs.OBJECT_VALID), out.valid)
     atomic_save_npy(ctx.output(outputs.OBJECT_STATUS), out.status)

@@ -19,7 +19,9 @@ from egoaero.recon.align import AlignConfig, AlignResult, align_similarity
 from egoaero.recon.neural_field import NeuralFieldConfig, NeuralObjectField, View, extract_mesh
 from egoaero.recon.support import SupportConfig, table_support
 
-METHODS = ("neural", "tsdf")
+# "cad" is no reconstruction: the oracle mesh of gt/ with the oracle poses (tracker.method=gt), the paper's
+# "with object CAD" row (egoaero.pipeline.reconstruct_object)
+METHODS = ("neural", "tsdf", "cad")
 REFINERS = ("none", "mesh_file")
 
 

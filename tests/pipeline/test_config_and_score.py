@@ -111,3 +111,20 @@ def test_track_object_without_masks_fails_naming_the_folder_and_keeps_old_output
         run_stage("track_object", seq, run, compose())
     assert np.array_equal(np.load(old), np.eye(4)[None])  # a failed stage leaves the previous outputs in place
     assert [p.name for p in run.iterdir()] == ["track_object"]  # and no temp folder behind
+
+
+def test_the_with_cad_oracle_takes_gt_poses_and_mesh_and_refuses_a_tracker_frame(tiny, tmp_path):
+    from egoaero.pipeline import run_stage
+
+    seq, obj, _, _ = tiny
+    run = tmp_path / "run"
+    oracle = compose(["tracker.method=gt", "recon.method=cad"])
+    record = run_stage("track_object", seq, run, oracle)
+    np.testing.assert_allclose(np.load(run / outputs.OBJECT_POSES), obj)
+    assert np.load(run / outputs.OBJECT_VALID).all() and record["keyframes"] > 0
+    stats = run_stage("reconstruct_object", seq, run, oracle)
+    mesh = trimesh.load(run / outputs.OBJECT_MESH, force="mesh")
+    np.testing.assert_allclose(mesh.extents, [0.06, 0.04, 0.1], atol=1e-6)
+    assert stats["method"] == "cad" and stats["convex_parts"] >= 1
+    with pytest.raises(ConfigError, match="tracker.method=gt"):
+        run_stage("reconstruct_object", seq, run, compose(["recon.method=cad"]))
