@@ -418,6 +418,7 @@ robot:
     contact_offset: 0.005
     solver_position_iterations: 15
     max_depenetration_velocity: 0.3
+    velocity_feedforward: true
     future_frames: 3
     object_position_noise: 0.005
     object_yaw_noise_deg: 5.0

@@ -26,6 +26,9 @@ env:                        # the ManiSkill task EgoAeroTrack-v1 (egoaero/robot/
   solver_position_iterations: 15  # PhysX TGS position iterations (ManiSkill's default)
   max_depenetration_velocity: 0.3  # m/s: a hand and an object that start overlapping separate gently (PhysX's
                                    # default throws the hand metres away in one step)
+  velocity_feedforward: true      # the drives' velocity targets follow the joint targets' rate of change: a
+                                   # position-only PD lags a moving target by v x damping / stiffness (3 cm for
+                                   # the root at 0.3 m/s)
   future_frames: 3          # reference frames ahead in the observation
   object_position_noise: 0.005   # metres, uniform x/y offset of the object at reset (rollout seeds)
   object_yaw_noise_deg: 5.0      # degrees, uniform yaw of the object at reset

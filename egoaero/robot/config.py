@@ -79,6 +79,7 @@ class EnvConfig:
                                       # with a hand near a table and a 16-part object)
     solver_position_iterations: int = 15
     max_depenetration_velocity: float = 0.3  # m/s, how fast PhysX separates overlapping hand and object
+    velocity_feedforward: bool = True  # drive velocity targets = the joint targets' rate of change (no PD lag)
     future_frames: int = 3            # reference frames ahead in the observation
     object_position_noise: float = 0.005   # metres, uniform in x and y at reset (rollout seeds)
     object_yaw_noise_deg: float = 5.0      # degrees, uniform about z at reset

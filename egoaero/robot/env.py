@@ -172,6 +172,8 @@ class EgoAeroTrackEnv(BaseEnv):
         self._map_joints()
         self._ahead = torch.arange(1, self.cfg.future_frames + 1, device=self.device)[None]
         self._start = torch.zeros(self.num_envs, dtype=torch.long, device=self.device)  # (N,) episode start frames
+        self._prev_target: torch.Tensor | None = None  # (N,A) the previous control step's joint targets
+        self._feedforward: torch.Tensor | None = None
 
     def _basis_point_code(self) -> np.ndarray:
         """(P,) distances from fixed basis points (a ball around the object's centre, object frame) to its surface."""
@@ -196,6 +198,8 @@ class EgoAeroTrackEnv(BaseEnv):
                 action_names += [j.name for j in ctrl.joints]
         self._action_index = torch.as_tensor([names.index(n) for n in action_names], device=self.device)
         self.action_joint_names: tuple[str, ...] = tuple(action_names)  # the pd_joint_pos action's components
+        self._action_joints = [j for ctrl in self.agent.controller.controllers.values() if ctrl.action_space.shape[0]
+                               for j in ctrl.joints]
         links = robot.links_map
         self._tip_links = [links[n] for n in self.hand_spec.tip_links]
         self._keypoint_links = [links[n] for n in list(self.hand_spec.tip_links) + list(self.hand_spec.keypoint_links)]
@@ -228,6 +232,11 @@ class EgoAeroTrackEnv(BaseEnv):
         self.agent.robot.set_qpos(qpos)
         self.agent.robot.set_qvel(torch.zeros_like(qpos))
         self.agent.controller.reset()
+        if self.cfg.velocity_feedforward:
+            start = self.reference_action(self._start[env_idx])
+            if self._prev_target is None:
+                self._prev_target = self.reference_action(self._start)
+            self._prev_target[env_idx] = start
         noise = self.cfg.object_position_noise
         dxy = torch.as_tensor(gen.uniform(-noise, noise, (b, 2)), dtype=torch.float32, device=self.device)
         yaw = np.deg2rad(gen.uniform(-self.cfg.object_yaw_noise_deg, self.cfg.object_yaw_noise_deg, b))
@@ -248,6 +257,19 @@ class EgoAeroTrackEnv(BaseEnv):
             for shape in body.get_collision_shapes():
                 mat = shape.get_physical_material()
                 mat.static_friction, mat.dynamic_friction = mu, 0.8 * mu
+
+    def _step_action(self, action):
+        if self.cfg.velocity_feedforward and isinstance(action, (torch.Tensor, np.ndarray)):
+            # Velocity feed-forward: the drives chase the targets' own rate of change. A position-only PD drive
+            # damps against the motion and lags it by v * damping / stiffness (3 cm at 0.3 m/s for the hand's root).
+            a = torch.as_tensor(action, dtype=torch.float32, device=self.device).reshape(self.num_envs, -1)
+            self._feedforward = (a - self._prev_target) * self._control_freq
+            self._prev_target = a.clone()
+        return super()._step_action(action)
+
+    def _before_control_step(self):
+        if self._feedforward is not None:
+            self.agent.robot.set_joint_drive_velocity_targets(self._feedforward, self._action_joints)
 
     def set_residual(self, residual: torch.Tensor | None) -> None:
         """The residual action Delta a^R of the current step (for r_res); the residual policy sets it."""
