@@ -468,7 +468,7 @@ policy:
       joints: 0.3
     random_start: true
   ppo:
-    num_envs: 4
+    num_envs: 8
     total_steps: 120000
     rollout_steps: 50
     epochs: 5

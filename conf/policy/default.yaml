@@ -17,7 +17,8 @@ residual:                   # stage II: bounded residuals v in [-1,1] on top of 
     joints: 0.3
   random_start: true
 ppo:                        # egoaero/policy/ppo.py, both stages; steps are control steps summed over the envs
-  num_envs: 4               # physx_cpu: one env process each (2 cores: 4 processes hide the pipe latency)
+  num_envs: 8               # physx_cpu: one env process each; on 2 cores 1/2/4/8 processes gave 237/364/325-373/520
+                            # steps/s (more processes hide the pipe round trips); ~0.6 GB each
   total_steps: 120000
   rollout_steps: 50         # per env and iteration (short horizons; every iteration starts from seeded resets)
   epochs: 5

@@ -38,7 +38,7 @@ def _residual_default() -> LearningStage:
 class PPOConfig:
     """Proximal policy optimisation (egoaero.policy.ppo); steps count control steps summed over the envs."""
 
-    num_envs: int = 4             # physx_cpu: one env per process; physx_cuda: envs in one batched process
+    num_envs: int = 8             # physx_cpu: one env per process; physx_cuda: envs in one batched process
     total_steps: int = 120_000
     rollout_steps: int = 50       # per env and iteration; every iteration starts from fresh seeded resets
     epochs: int = 5
