@@ -412,6 +412,8 @@ robot:
     min_mass: 0.02
   task:
     contact_tolerance: 0.002
+    contact_bridge: 4
+    min_contact_frames: 3
   env:
     sim_backend: physx_cpu
     substeps: 4

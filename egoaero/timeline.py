@@ -29,6 +29,19 @@ def gaps(valid: np.ndarray) -> list[tuple[int, int]]:
     return [(int(a), int(b)) for a, b in zip(idx[:-1], idx[1:]) if b - a > 1]
 
 
+def clean_runs(mask: np.ndarray, bridge: int, min_frames: int) -> np.ndarray:
+    """(T,) bool mask with its False gaps of at most `bridge` frames between two runs filled, then its runs shorter
+    than `min_frames` dropped: a per-frame threshold on a noisy signal flickers."""
+    out = np.asarray(mask, bool).copy()
+    for a, b in gaps(out):
+        if b - a - 1 <= bridge:
+            out[a + 1:b] = True
+    for a, b in runs(out):
+        if b - a < min_frames:
+            out[a:b] = False
+    return out
+
+
 def hold_nearest(values: np.ndarray, valid: np.ndarray) -> np.ndarray:
     """values (T,...) with every invalid frame replaced by the nearest valid frame's value (the earlier on a tie).
     At least one frame must be valid."""

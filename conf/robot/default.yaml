@@ -18,6 +18,9 @@ object:                     # the reconstructed object's simulation body (build_
   min_mass: 0.02            # kg, a floor for thin or badly closed reconstructions
 task:
   contact_tolerance: 0.002  # metres: a finger whose gap after contact optimization is below this is in contact
+  contact_bridge: 4         # frames: shorter breaks in a finger's contact are bridged (the per-frame gap flickers
+                            # around the tolerance; the stage II reward and penetration check follow finger_contact)
+  min_contact_frames: 3     # frames: shorter contact runs are dropped
 env:                        # the ManiSkill task EgoAeroTrack-v1 (egoaero/robot/env.py)
   sim_backend: physx_cpu    # physx_cuda with many parallel envs on a GPU
   substeps: 4               # simulation steps per control step; control runs at the demo's frame rate

@@ -63,7 +63,8 @@ def _build_task(ctx: StageContext) -> dict[str, Any]:
 
     reference = task_reference(demo.hand_joints, demo.hand_valid, demo.object_poses, demo.object_valid,
                                ref["qpos"], ref["base_poses"], report["active"], report["grasp"],
-                               report["gaps_after"], cfg.task.contact_tolerance, spec)
+                               report["gaps_after"], cfg.task.contact_tolerance, spec,
+                               cfg.task.contact_bridge, cfg.task.min_contact_frames)
     out = ctx.output(outputs.TASK_REFERENCE).parent
     shutil.copyfile(mesh, out / "object_visual.obj")
     (out / "collision").mkdir()

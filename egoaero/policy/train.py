@@ -12,6 +12,7 @@ from typing import Any, Callable
 
 import torch
 
+from egoaero.config import ConfigError
 from egoaero.policy.actions import ActionSpec
 from egoaero.policy.config import PolicyConfig
 from egoaero.policy.ppo import PPO, load_checkpoint
@@ -32,6 +33,11 @@ def train_policy(task_dir: Path, env_cfg: EnvConfig, cfg: PolicyConfig, stage: s
     if stage not in LEARNING_STAGES:
         raise ValueError(f"learning stage must be one of {', '.join(LEARNING_STAGES)}, got '{stage}'")
     c = cfg.ppo
+    needs_cuda = [k for k, on in (("policy.ppo.device=" + c.device, c.device.startswith("cuda")),
+                                  ("robot.env.sim_backend=physx_cuda", env_cfg.sim_backend == "physx_cuda")) if on]
+    if needs_cuda and not torch.cuda.is_available():
+        raise ConfigError(f"{' and '.join(needs_cuda)} need a CUDA GPU, and torch sees none: train on the CPU "
+                           "defaults (without +hardware=gpu)")
     learn = getattr(cfg, stage)
     spec = ActionSpec(stage, learn.bounds, str(tracking_checkpoint) if tracking_checkpoint else None)
     device = torch.device(c.device)

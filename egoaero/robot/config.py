@@ -37,10 +37,14 @@ class TaskConfig:
     """What build_task derives from the contact report."""
 
     contact_tolerance: float = 0.002  # metres: a finger whose gap after contact optimization is below this touches
+    contact_bridge: int = 4           # frames: shorter breaks in a finger's contact are bridged
+    min_contact_frames: int = 3       # frames: shorter contact runs are dropped
 
     def __post_init__(self) -> None:
         if not self.contact_tolerance > 0:
             raise ValueError(f"robot.task.contact_tolerance must be > 0 metres, got {self.contact_tolerance}")
+        if self.contact_bridge < 0 or self.min_contact_frames < 1:
+            raise ValueError("robot.task.contact_bridge must be >= 0 and min_contact_frames >= 1")
 
 
 @dataclass(frozen=True)

@@ -200,6 +200,7 @@ class EgoAeroTrackEnv(BaseEnv):
         self.action_joint_names: tuple[str, ...] = tuple(action_names)  # the pd_joint_pos action's components
         self._action_joints = [j for ctrl in self.agent.controller.controllers.values() if ctrl.action_space.shape[0]
                                for j in ctrl.joints]
+        self._px_action_joints = [j._objs[0] for j in self._action_joints]  # CPU: the PhysX joints themselves
         links = robot.links_map
         self._tip_links = [links[n] for n in self.hand_spec.tip_links]
         self._keypoint_links = [links[n] for n in list(self.hand_spec.tip_links) + list(self.hand_spec.keypoint_links)]
@@ -259,16 +260,31 @@ class EgoAeroTrackEnv(BaseEnv):
                 mat.static_friction, mat.dynamic_friction = mu, 0.8 * mu
 
     def _step_action(self, action):
-        if self.cfg.velocity_feedforward and isinstance(action, (torch.Tensor, np.ndarray)):
+        if not isinstance(action, (torch.Tensor, np.ndarray)):
+            return super()._step_action(action)
+        a = torch.as_tensor(action, dtype=torch.float32, device=self.device).reshape(self.num_envs, -1)
+        if self.cfg.velocity_feedforward:
             # Velocity feed-forward: the drives chase the targets' own rate of change. A position-only PD drive
             # damps against the motion and lags it by v * damping / stiffness (3 cm at 0.3 m/s for the hand's root).
-            a = torch.as_tensor(action, dtype=torch.float32, device=self.device).reshape(self.num_envs, -1)
             self._feedforward = (a - self._prev_target) * self._control_freq
             self._prev_target = a.clone()
-        return super()._step_action(action)
+        if self.gpu_sim_enabled:
+            return super()._step_action(a)
+        # CPU simulation: the targets go straight to the PhysX joints. ManiSkill's controller path turns every
+        # joint's target into a tensor and back, one joint at a time, twice with the feed-forward (a third of a
+        # step's time). pd_joint_pos here has no clipping, normalization or interpolation to skip.
+        for joint, target in zip(self._px_action_joints, a[0].tolist()):
+            joint.set_drive_target(target)
+        if self._feedforward is not None:
+            for joint, velocity in zip(self._px_action_joints, self._feedforward[0].tolist()):
+                joint.set_drive_velocity_target(velocity)
+        for _ in range(self._sim_steps_per_control):
+            self.scene.step()
+        self._after_control_step()
+        return a
 
     def _before_control_step(self):
-        if self._feedforward is not None:
+        if self.gpu_sim_enabled and self._feedforward is not None:
             self.agent.robot.set_joint_drive_velocity_targets(self._feedforward, self._action_joints)
 
     def set_residual(self, residual: torch.Tensor | None) -> None:

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from egoaero.robot.hand import FINGERTIP_HUMAN, PALM_HUMAN, RobotHandSpec, palm_frames
-from egoaero.timeline import runs
+from egoaero.timeline import clean_runs, runs
 
 TASK_FORMAT = "egoaero-task/1"
 TASK_REFERENCE_KEYS = ("object_poses", "object_valid", "wrist_poses", "human_tips", "human_keypoints", "hand_valid",
@@ -57,7 +57,8 @@ def frame_windows(mask: np.ndarray) -> list[list[int]]:
 def task_reference(hand_joints: np.ndarray, hand_valid: np.ndarray, object_poses: np.ndarray,
                    object_valid: np.ndarray, robot_qpos: np.ndarray, robot_base_poses: np.ndarray,
                    contact_window: np.ndarray, grasp: np.ndarray, gaps_after: np.ndarray, contact_tolerance: float,
-                   spec: RobotHandSpec) -> dict[str, np.ndarray]:
+                   spec: RobotHandSpec, contact_bridge: int = 0, min_contact_frames: int = 1
+                   ) -> dict[str, np.ndarray]:
     """The reference arrays of a task (TASK_REFERENCE_KEYS), table frame.
 
     Args:
@@ -65,7 +66,9 @@ def task_reference(hand_joints: np.ndarray, hand_valid: np.ndarray, object_poses
         object_poses: (T,4,4) object-to-table; object_valid: (T,) bool.
         robot_qpos: (T,D) retargeted driven joints; robot_base_poses: (T,4,4).
         contact_window, grasp: (T,) bool from the contact report. gaps_after: (T,5) metres (NaN without a pose).
-        contact_tolerance: metres.
+        contact_tolerance: metres. contact_bridge, min_contact_frames: frames; a finger's contact runs are cleaned
+            (gaps this short bridged, runs this short dropped): the per-frame gap flickers around the tolerance,
+            and the stage II reward and penetration check would switch a finger on and off from frame to frame.
     """
     joints = np.asarray(hand_joints, float)
     T = len(joints)
@@ -82,5 +85,6 @@ def task_reference(hand_joints: np.ndarray, hand_valid: np.ndarray, object_poses
         "hand_valid": ok, "robot_qpos": np.asarray(robot_qpos, float),
         "robot_base_poses": np.asarray(robot_base_poses, float),
         "contact_window": np.asarray(contact_window, bool), "grasp": np.asarray(grasp, bool),
-        "finger_contact": touching & ok[:, None],
+        "finger_contact": np.stack([clean_runs(touching[:, f], contact_bridge, min_contact_frames)
+                                    for f in range(touching.shape[1])], axis=1) & ok[:, None],
     }

@@ -109,3 +109,24 @@ def test_fingertip_forces_match_maniskills_pairwise_query(task):
     assert float(forces.max()) > 0.1
     torch.testing.assert_close(forces, expected.float(), rtol=1e-5, atol=1e-6)
     env.close()
+
+
+def test_the_cpu_drive_path_sets_the_targets_maniskills_controller_would(task):
+    """The CPU fast path writes the action and its feed-forward velocity to the PhysX joints directly: the joints
+    read back exactly what ManiSkill's own pd_joint_pos controller path sets."""
+    env = _env(task)
+    u = env.unwrapped
+    env.reset(seed=0)
+    first = u.reference_action(u.frame + 1)
+    env.step(first)
+    action = first + 0.01 * torch.arange(first.shape[1], dtype=torch.float32)
+    env.step(action)
+    joints = u._action_joints
+    fast = torch.cat([j.drive_target.reshape(-1) for j in joints])
+    velocity = torch.cat([j.drive_velocity_target.reshape(-1) for j in joints])
+    np.testing.assert_allclose(fast.numpy(), action[0].numpy(), atol=1e-6)
+    np.testing.assert_allclose(velocity.numpy(), ((action - first) * u._control_freq)[0].numpy(), atol=1e-4)
+    u.agent.set_action(action)  # ManiSkill's controller path, for comparison
+    ref = torch.cat([j.drive_target.reshape(-1) for j in joints])
+    np.testing.assert_allclose(fast.numpy(), ref.numpy(), atol=1e-6)
+    env.close()

@@ -105,3 +105,19 @@ def test_the_residual_trains_on_the_frozen_tracking_policy_and_rolls_out(task, t
     rollout = run_rollout(env, policy, seed=0)
     env.close()
     assert rollout.steps == 19 and np.isfinite(rollout.errors.E_t)
+
+
+def test_the_gpu_preset_scales_the_budget_and_a_machine_without_cuda_is_told_at_start(tmp_path):
+    from egoaero.config import ConfigError, build_section, compose
+    from egoaero.pipeline.retarget import robot_config
+    from egoaero.policy.train import train_policy
+
+    params = compose(["+hardware=gpu"])
+    cfg = build_section(PolicyConfig, params, "policy")
+    env_cfg = robot_config(params).env
+    assert env_cfg.sim_backend == "physx_cuda" and cfg.ppo.device == "cuda"
+    assert cfg.ppo.num_envs >= 512 and cfg.ppo.total_steps >= 100 * PPOConfig().total_steps
+    if torch.cuda.is_available():
+        pytest.skip("a CUDA machine: the refusal is for machines without one")
+    with pytest.raises(ConfigError, match="physx_cuda need a CUDA GPU"):
+        train_policy(tmp_path / "no_task_needed", env_cfg, cfg, "tracking", tmp_path / "ckpt.pt")

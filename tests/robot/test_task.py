@@ -38,3 +38,23 @@ def test_object_physics():
     assert phys.mass(1e-7) == phys.min_mass
     with pytest.raises(ValueError, match="density"):
         ObjectPhysics(density=0.0)
+
+
+def test_finger_contact_runs_are_cleaned_of_flicker():
+    """A per-frame gap around the tolerance flickers: short breaks are bridged, one-frame touches dropped."""
+    spec = robot_hand("inspire_right")
+    T = 20
+    joints = OpenHand().forward(np.tile(np.eye(4), (T, 1, 1)), np.zeros((T, 16, 3))).joints
+    gaps = np.full((T, 5), 0.01)
+    gaps[2:14, 0] = 0.001
+    gaps[[5, 6, 9], 0] = 0.003   # the thumb flickers off for 2 frames, then 1
+    gaps[17, 1] = 0.001          # the index touches on one frame only
+    eye = np.tile(np.eye(4), (T, 1, 1))
+    ref = task_reference(joints, np.ones(T, bool), eye, np.ones(T, bool), np.zeros((T, 14)), eye, np.ones(T, bool),
+                         np.ones(T, bool), gaps, 0.002, spec, contact_bridge=4, min_contact_frames=3)
+    fc = ref["finger_contact"]
+    assert np.flatnonzero(fc[:, 0]).tolist() == list(range(2, 14))
+    assert not fc[:, 1].any()
+    raw = task_reference(joints, np.ones(T, bool), eye, np.ones(T, bool), np.zeros((T, 14)), eye, np.ones(T, bool),
+                         np.ones(T, bool), gaps, 0.002, spec)["finger_contact"]
+    assert raw[:, 0].sum() == 9 and raw[17, 1]
