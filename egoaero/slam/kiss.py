@@ -28,7 +28,9 @@ def kiss_config(kiss: KissConfig, scene: StaticSceneConfig) -> KISSConfig:
     cfg.adaptive_threshold.min_motion_th = kiss.min_motion_th
     cfg.registration.max_num_iterations = kiss.max_iterations
     cfg.registration.convergence_criterion = kiss.convergence
-    cfg.registration.max_num_threads = 0
+    # One thread: TBB's parallel reduction sums in a scheduling-dependent order, and its last-bit differences
+    # flip per-frame thresholds downstream (a contact frame of demo_box); same input, same poses.
+    cfg.registration.max_num_threads = 1
     return cfg
 
 

@@ -93,6 +93,19 @@ def test_ego_motion_is_deterministic():
     np.testing.assert_array_equal(a, b)
 
 
+def test_kiss_icp_registers_on_one_thread_so_the_poses_repeat_bit_for_bit():
+    """TBB's parallel reduction sums in a scheduling-dependent order: with several threads, demo_box's camera poses
+    differed in the last bits from run to run, enough to flip a contact frame downstream."""
+    from egoaero.slam.kiss import kiss_config
+
+    cfg = dataclasses.replace(CFG, method="kiss_icp")
+    assert kiss_config(cfg.kiss, cfg.scene).registration.max_num_threads == 1
+    poses = trajectory(8)
+    a = np.stack([p.pose for p in _track(cfg, poses)])
+    b = np.stack([p.pose for p in _track(cfg, poses)])
+    np.testing.assert_array_equal(a, b)
+
+
 def test_table_frame_has_z_up_origin_under_the_object_and_x_toward_the_person():
     rng = np.random.default_rng(0)
     tilt = se3.make_pose(se3.exp(np.array([0, 0, 0, 0.3, -0.2, 0.1]))[:3, :3], np.array([0.1, -0.2, 0.5]))
