@@ -5,6 +5,7 @@ Markdown + JSON, with E_r, E_t, E_j, E_ft and SR per experiment row (conf/experi
     dvc exp run --run-all
     python scripts/table1.py --out table1          # every experiment dvc exp show lists, by experiment_name
     python scripts/table1.py --out t --runs full=runs_full only_hand_pose=runs_hand   # or <row>=<runs dir>
+    python scripts/table1.py --out t --multirun multirun/<date>/<time>   # or a Hydra sweep (scripts/multirun.py)
 """
 
 from __future__ import annotations
@@ -49,19 +50,37 @@ def _from_runs(pairs: list[str]) -> dict[str, dict[str, dict]]:
         name, _, root = pair.partition("=")
         if not root:
             raise SystemExit(f"--runs takes <row>=<runs directory>, got '{pair}'")
-        for metrics in sorted(Path(root).glob("*/metrics.json")):
-            block = json.loads(metrics.read_text()).get("policy")
-            if block:
-                blocks.setdefault(name, {})[metrics.parent.name] = block
+        _add_runs(blocks, name, Path(root))
     return blocks
+
+
+def _from_multirun(sweep: Path) -> dict[str, dict[str, dict]]:
+    """{experiment_name: {demo: policy block}} over the jobs of a Hydra sweep directory (scripts/multirun.py)."""
+    import yaml
+
+    blocks: dict[str, dict[str, dict]] = {}
+    for config in sorted(sweep.glob("*/.hydra/config.yaml")):
+        job = config.parent.parent
+        name = (yaml.safe_load(config.read_text()) or {}).get("experiment_name") or job.name
+        _add_runs(blocks, name, job / "runs")
+    return blocks
+
+
+def _add_runs(blocks: dict[str, dict[str, dict]], name: str, root: Path) -> None:
+    for metrics in sorted(root.glob("*/metrics.json")):
+        block = json.loads(metrics.read_text()).get("policy")
+        if block:
+            blocks.setdefault(name, {})[metrics.parent.name] = block
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", type=Path, default=Path("table1"), help="writes <out>.md and <out>.json")
     ap.add_argument("--runs", nargs="*", help="<row>=<runs directory> pairs instead of the DVC experiments")
+    ap.add_argument("--multirun", type=Path, help="a Hydra sweep directory of scripts/multirun.py instead")
     args = ap.parse_args()
-    blocks = _from_runs(args.runs) if args.runs else _from_dvc()
+    blocks = (_from_multirun(args.multirun) if args.multirun else _from_runs(args.runs) if args.runs
+              else _from_dvc())
     if not blocks:
         raise SystemExit("no experiment with a policy block found (run the conf/experiment/ rows first)")
     rows = table_rows(blocks)

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 pytestmark = pytest.mark.e2e
 EGOAERO = [sys.executable, "-m", "egoaero.cli"]
@@ -122,3 +123,32 @@ def test_user_mesh_and_hard_mode(tmp_path):
     assert _run("validate", str(seq)).returncode == 0
     missing = _run("synth", str(tmp_path / "x"), "--mesh", str(tmp_path / "nope.obj"))
     assert missing.returncode == 2 and "nope.obj" in missing.stderr
+
+
+def test_a_hydra_multirun_sweeps_table1_rows_and_table1_collects_them(sequence, tmp_path):
+    """scripts/multirun.py -m: one job per row, each running the sequences into its own output directory;
+    scripts/table1.py --multirun reads the sweep back by experiment_name."""
+    root = Path(__file__).resolve().parents[2]
+    sweep = tmp_path / "sweep"
+    res = subprocess.run([sys.executable, str(root / "scripts" / "multirun.py"), "-m",
+                          "+experiment=retarget_only,full", "+until=ingest", "~sequences", f"+sequences={{s: {{path: {sequence}}}}}",
+                          f"hydra.sweep.dir={sweep}"], capture_output=True, text=True, timeout=600, cwd=tmp_path)
+    assert res.returncode == 0, res.stderr[-3000:]
+    jobs = sorted(p.parent.parent for p in sweep.glob("*/.hydra/config.yaml"))
+    assert len(jobs) == 2
+    names = []
+    for job in jobs:
+        metrics = json.loads((job / "runs" / "s" / "metrics.json").read_text())
+        assert metrics["timing"]["ingest_s"] > 0 and not (job / "runs" / "s" / "hand").exists()
+        names.append(yaml.safe_load((job / ".hydra" / "config.yaml").read_text())["experiment_name"])
+        # the policy block evaluate would have written (the sweep stopped at ingest): what table1 collects
+        metrics["policy"] = {"SR": 50.0 if names[-1] == "full" else 0.0, "n_rollouts": 2,
+                             **dict.fromkeys(("E_r", "E_t", "E_j", "E_ft"), 1.0 if names[-1] == "full" else None)}
+        (job / "runs" / "s" / "metrics.json").write_text(json.dumps(metrics))
+    assert sorted(names) == ["full", "retarget_only"]
+    out = tmp_path / "t1"
+    res = subprocess.run([sys.executable, str(root / "scripts" / "table1.py"), "--multirun", str(sweep), "--out",
+                          str(out)], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    rows = {r["experiment"]: r for r in json.loads(out.with_suffix(".json").read_text())["rows"]}
+    assert rows["full"]["SR"] == 50.0 and rows["retarget_only"]["SR"] == 0.0
