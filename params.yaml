@@ -217,10 +217,12 @@ tracker:
     init_min_depth_ratio: 0.6
     jump_deg: 30.0
     jump_mm: 20.0
-    min_inlier_ratio: 0.3
+    min_inlier_ratio: 0.7
     min_field_known: 0.25
+    min_field_known_points: 40
     max_residual_mm: 6.0
     reloc_min_inliers: 12
+    reloc_min_inlier_ratio: 0.85
     reloc_after_frames: 3
     reloc_turns_deg:
     - 45.0
@@ -231,6 +233,8 @@ tracker:
     still_deg: 1.0
     still_mm: 2.0
     tie_inliers: 0.03
+    tie_residual: 1.25
+    reacquire_shift_mm: 15.0
     insert_min_inliers: 0.9
     insert_min_feature_inliers: 8
   hand_prior:

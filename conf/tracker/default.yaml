@@ -67,16 +67,20 @@ gates:
   init_min_depth_ratio: 0.6
   jump_deg: 30.0
   jump_mm: 20.0
-  min_inlier_ratio: 0.3
+  min_inlier_ratio: 0.7
   min_field_known: 0.25
+  min_field_known_points: 40      # ... or this many known points: inliers judged by the field
   max_residual_mm: 6.0
   reloc_min_inliers: 12
+  reloc_min_inlier_ratio: 0.85    # a re-acquisition needs more of its points on the model than tracking
   reloc_after_frames: 3
   reloc_turns_deg: [45.0, 90.0, 135.0, 180.0]  # re-localisation without features or hand: turns about
   reloc_hypotheses: 2                          # each camera axis, the best 2 (by the field) optimised
   still_deg: 1.0
   still_mm: 2.0
   tie_inliers: 0.03
+  tie_residual: 1.25
+  reacquire_shift_mm: 15.0
   insert_min_inliers: 0.9
   insert_min_feature_inliers: 8   # feature matches to memory frames agreeing with the pose
 hand_prior:                # a grasped object follows the palm (hand/estimates.npz) across hidden stretches

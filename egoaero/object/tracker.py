@@ -52,10 +52,14 @@ class GateConfig:
     init_min_depth_ratio: float = 0.6
     jump_deg: float = 30.0         # BundleTrack: a pose more than 30 deg / 2 cm from its prediction is rejected
     jump_mm: float = 20.0
-    min_inlier_ratio: float = 0.3  # fraction of the frame's points on the model surface at the solution
-    min_field_known: float = 0.25  # judge inliers by the field when it knows this share of the points
+    min_inlier_ratio: float = 0.7  # fraction of the frame's points on the model surface at the solution
+    min_field_known: float = 0.25  # judge inliers by the field when it knows this share of the points ...
+    min_field_known_points: int = 40  # ... or this many of them (a thin object's new view: a quarter is few)
     max_residual_mm: float = 6.0
     reloc_min_inliers: int = 12    # feature inliers a re-localisation needs (no motion prior to check against)
+    reloc_min_inlier_ratio: float = 0.85 # ... and the share of its points on the model (min_inlier_ratio is for
+                                   # tracking, where the jump gate also checks the pose): a wrong re-acquisition
+                                   # would be trusted by every frame after it
     reloc_after_frames: int = 3    # frames without a pose after which the motion prior is dropped
     reloc_turns_deg: tuple[float, ...] = (45.0, 90.0, 135.0, 180.0)  # turns tried about each camera axis when
                                    # re-localising with neither features nor hand
@@ -64,7 +68,11 @@ class GateConfig:
     still_mm: float = 2.0
     insert_min_inliers: float = 0.9  # a frame joins the memory pool only with at least this inlier ratio ...
     insert_min_feature_inliers: int = 8  # ... and this many feature matches to memory frames that agree with it
-    tie_inliers: float = 0.03      # starts whose solutions fit this equally well: the one nearest the prior wins
+    tie_inliers: float = 0.03      # starts whose solutions fit this equally well ...
+    tie_residual: float = 1.25     # ... and whose E_geo RMS is within this factor: the one nearest the prior wins
+    reacquire_shift_mm: float = 15.0  # back from a loss on the palm's prediction alone: also start the pose graph
+                                   # this far from it along each camera axis (the estimator's error, 1-3 cm, is
+                                   # wider than the dense terms' basin)
 
 
 @dataclass(frozen=True)
@@ -95,6 +103,17 @@ def _jump(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
     """(degrees, millimetres) between two object-to-camera poses."""
     return (float(np.degrees(so3.geodesic_distance(a[:3, :3], b[:3, :3]))),
             float(1e3 * np.linalg.norm(a[:3, 3] - b[:3, 3])))
+
+
+def _shifted(pose: np.ndarray, mm: float) -> list[np.ndarray]:
+    """The (4,4) pose translated by ±mm along each camera axis (6 poses)."""
+    out = []
+    for axis in np.eye(3):
+        for sign in (1.0, -1.0):
+            T = pose.copy()
+            T[:3, 3] += sign * mm * 1e-3 * axis
+            out.append(T)
+    return out
 
 
 class _MotionModel:
@@ -131,9 +150,11 @@ class _Candidate:
     from_features: bool  # started from the coarse RANSAC pose
     motion: float        # deg + mm from the prior (palm-carried or last pose)
 
-    def beats(self, other: _Candidate, tie: float) -> bool:
+    def beats(self, other: _Candidate, tie: float, tie_residual: float) -> bool:
         if abs(self.inliers - other.inliers) > tie:
             return self.inliers > other.inliers
+        if max(self.residual, other.residual) > tie_residual * min(self.residual, other.residual):
+            return self.residual < other.residual
         if self.from_features != other.from_features:
             return self.from_features
         return self.motion < other.motion
@@ -256,6 +277,8 @@ class MemoryPoolTracker:
         starts += recentered
         if carried is not None and (coarse.pose is None or not self._within_jump(coarse.pose, carried, 1)):
             starts.append(carried)
+            if gap > 1 and coarse.pose is None:
+                starts += _shifted(carried, gates.reacquire_shift_mm)
             if coarse.pose is None and not relocalizing:
                 starts.append(last)  # the hand may be letting go: the object stays where it was
         elif carried is None and not relocalizing and (
@@ -274,7 +297,7 @@ class MemoryPoolTracker:
             with self._timed("pose_graph"):
                 solution = self._optimize(obs, feats, initial, memory, references, coarse.pose)
             pose = solution.poses[0]
-            residual, inliers = solution.geo_rms_mm, self._inlier_ratio(solution)
+            residual, inliers = solution.geo_rms_mm, self._inlier_ratio(solution, obs.sample.size)
             reason = self._check(pose, predicted, residual, inliers, gap,
                                  relocalizing and not (carried is not None and initial is carried))
             if reason:
@@ -287,7 +310,7 @@ class MemoryPoolTracker:
             prior = carried if carried is not None else se3.make_pose(last[:3, :3], ahead[:3, 3])
             candidate = _Candidate(memory, solution, residual, inliers, initial is coarse.pose,
                                    sum(_jump(pose, prior)))
-            if best is None or candidate.beats(best, gates.tie_inliers):
+            if best is None or candidate.beats(best, gates.tie_inliers, gates.tie_residual):
                 best = candidate
         if best is None:
             return FrameResult(None, TrackStatus.REJECTED, residual, inliers, matches=coarse.matches, reason=reason)
@@ -459,11 +482,13 @@ class MemoryPoolTracker:
         ref, pose = self.carry_ref
         return self.hand.propagate(pose, ref, frame)
 
-    def _inlier_ratio(self, solution: GraphSolution) -> float:
-        """The share of the current frame's points that agree with the model: judged by the field where it knows
-        the space around them (a new view of unseen surface is neutral, not a failure), else by the memory frames'
-        depth."""
-        if solution.field_known >= self.cfg.gates.min_field_known:
+    def _inlier_ratio(self, solution: GraphSolution, points: int) -> float:
+        """The share of the current frame's `points` (sampled points) that agree with the model: judged by the field
+        where it knows enough of the space around them (a new view of unseen surface is neutral, not a failure),
+        else by the memory frames' depth."""
+        gates = self.cfg.gates
+        known = solution.field_known
+        if known >= gates.min_field_known or known * points >= gates.min_field_known_points:
             return solution.field_inliers
         return solution.geo_support
 
@@ -479,7 +504,7 @@ class MemoryPoolTracker:
         """Tracking-loss checks (too little of the frame on the model, high residual) and, while tracking, the
         pose-jump gate: a frame failing them is flagged, never guessed. Returns the failed check ("" = passed)."""
         gates = self.cfg.gates
-        if inliers < gates.min_inlier_ratio:
+        if inliers < (gates.reloc_min_inlier_ratio if relocalizing else gates.min_inlier_ratio):
             return "low_inliers"
         if not np.isfinite(residual) or residual > gates.max_residual_mm:
             return "high_residual"

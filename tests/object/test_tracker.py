@@ -283,16 +283,52 @@ def test_hand_prior_carry_test_ignores_rotation_and_frames_without_a_hand():
     assert hand.carried(near) and not hand.carried(far)
 
 
-def test_candidates_prefer_the_fit_then_the_features_then_the_smallest_motion():
+def test_candidates_prefer_the_fit_then_the_residual_then_the_features_then_the_smallest_motion():
     from egoaero.object.tracker import _Candidate
 
-    def cand(inliers: float, features: bool, motion: float) -> _Candidate:
-        return _Candidate([], None, 1.0, inliers, features, motion)  # type: ignore[arg-type]
+    def cand(inliers: float, features: bool, motion: float, residual: float = 1.0) -> _Candidate:
+        return _Candidate([], None, residual, inliers, features, motion)  # type: ignore[arg-type]
 
-    assert cand(0.95, False, 50.0).beats(cand(0.80, True, 0.0), tie=0.03)
-    assert cand(0.90, True, 50.0).beats(cand(0.92, False, 0.0), tie=0.03)
-    assert cand(0.90, False, 1.0).beats(cand(0.91, False, 5.0), tie=0.03)
-    assert not cand(0.90, False, 5.0).beats(cand(0.91, False, 1.0), tie=0.03)
+    assert cand(0.95, False, 50.0).beats(cand(0.80, True, 0.0), tie=0.03, tie_residual=1.25)
+    assert cand(0.90, True, 50.0).beats(cand(0.92, False, 0.0), tie=0.03, tie_residual=1.25)
+    assert cand(0.90, False, 1.0).beats(cand(0.91, False, 5.0), tie=0.03, tie_residual=1.25)
+    assert not cand(0.90, False, 5.0).beats(cand(0.91, False, 1.0), tie=0.03, tie_residual=1.25)
+    # equally many inliers, one fit clearly tighter: it wins over the features and the prior
+    assert cand(0.99, False, 30.0, residual=1.2).beats(cand(1.0, True, 0.0, residual=1.8), tie=0.03,
+                                                        tie_residual=1.25)
+    assert cand(0.99, False, 1.0, residual=1.2).beats(cand(1.0, False, 5.0, residual=1.4), tie=0.03,
+                                                       tie_residual=1.25)
+    assert not cand(0.99, False, 5.0, residual=1.2).beats(cand(1.0, False, 1.0, residual=1.4), tie=0.03,
+                                                           tie_residual=1.25)
+
+
+def test_inliers_are_judged_by_the_field_where_it_knows_enough_points():
+    from egoaero.object.pose_graph import GraphSolution
+
+    tracker = MemoryPoolTracker(TrackerConfig())
+    gates = tracker.cfg.gates
+
+    def solution(known: float) -> GraphSolution:
+        return GraphSolution(np.eye(4)[None], 1, 0.0, 1.0, geo_support=0.2, field_known=known, field_inliers=0.95)
+
+    # the field knows a quarter of the points: judged by it
+    assert tracker._inlier_ratio(solution(gates.min_field_known), 600) == 0.95
+    # a thin object's new view: a fifth of 300 points is 60 known points, enough to judge by
+    assert tracker._inlier_ratio(solution(0.2), 300) == 0.95
+    # too few known points: only what the memory frames' depth confirms counts
+    assert tracker._inlier_ratio(solution(0.1), 300) == 0.2
+
+
+def test_reacquisition_shifts_the_palm_prediction_along_each_camera_axis():
+    from egoaero.object.tracker import _shifted
+
+    pose = se3.make_pose(so3.exp(np.array([0.1, -0.2, 0.3])), np.array([0.05, -0.02, 0.6]))
+    shifted = _shifted(pose, 15.0)
+    offsets = np.stack([T[:3, 3] - pose[:3, 3] for T in shifted]) * 1e3
+    assert len(shifted) == 6
+    np.testing.assert_allclose(np.sort(np.abs(offsets).sum(axis=1)), np.full(6, 15.0))
+    np.testing.assert_allclose(offsets.sum(axis=0), 0.0, atol=1e-9)
+    assert all(np.allclose(T[:3, :3], pose[:3, :3]) for T in shifted)
 
 
 def test_relocalization_hypotheses_find_a_turn_the_field_recognises(easy, poses):
