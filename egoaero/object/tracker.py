@@ -264,11 +264,11 @@ class MemoryPoolTracker:
         recentered: list[np.ndarray] = []
         if relocalizing and coarse.inliers < gates.reloc_min_inliers:
             coarse = CoarseEstimate(None, coarse.inliers, coarse.matches)
-            if carried is None:
-                # Last resort without features or hand: the last pose moved to where the object is seen now and
-                # turned by the hypotheses the field recognises best. Only a view the field knows passes the
-                # checks (a symmetric object, or one turned by about a tried angle while hidden).
-                recentered = self._turned_hypotheses(obs, self._recentered(obs))
+            # Last resort without features: the last pose moved to where the object is seen now and turned by the
+            # hypotheses the field recognises best. Only a view the field knows passes the checks (a symmetric
+            # object, or one turned by about a tried angle while hidden). Tried beside the palm's prediction too:
+            # a hand that let go while the object was lost still "carries" it.
+            recentered = self._turned_hypotheses(obs, self._recentered(obs))
         if relocalizing and coarse.pose is None and carried is None and not recentered:
             return FrameResult(None, TrackStatus.REJECTED, matches=coarse.matches, reason="no_relocalization")
         if carried is not None and (gap > 1 or coarse.pose is None):
