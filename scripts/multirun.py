@@ -25,7 +25,7 @@ sys.path.insert(0, str(ROOT))
 
 from egoaero.cli_support import fail_on_user_error  # noqa: E402
 from egoaero.config import CONF_DIR  # noqa: E402
-from egoaero.io import SequenceError, atomic_write_json  # noqa: E402
+from egoaero.io import Sequence, SequenceError, atomic_write_json  # noqa: E402
 from egoaero.pipeline import outputs, run_sequence  # noqa: E402
 from egoaero.pipeline.score import score  # noqa: E402
 
@@ -41,9 +41,10 @@ def main(cfg: DictConfig) -> None:
         for name, item in params["sequences"].items():
             seq = Path(item["path"])
             seq = seq if seq.is_absolute() else ROOT / seq
-            if not (seq / "meta.yaml").is_file():
-                raise SequenceError(seq / "meta.yaml", "missing: run `make demo` (or `dvc repro synth`) first, or "
-                                                       "point `sequences` at recordings of your own")
+            if not seq.is_dir():
+                raise SequenceError(seq, "missing: run `make demo` (or `dvc repro synth`) first, or point "
+                                         "`sequences` at recordings of your own")
+            Sequence.open(seq)  # the sequence contract's own checks (meta.yaml is optional), before any output
             run = job / "runs" / name
             print(f"[{params.get('experiment_name')}] {name}", flush=True)
             run_sequence(seq, run, params, until=until)

@@ -57,7 +57,7 @@ class GateConfig:
     min_field_known_points: int = 40  # ... or this many of them (a thin object's new view: a quarter is few)
     max_residual_mm: float = 6.0
     reloc_min_inliers: int = 12    # feature inliers a re-localisation needs (no motion prior to check against)
-    reloc_min_inlier_ratio: float = 0.85 # ... and the share of its points on the model (min_inlier_ratio is for
+    reloc_min_inlier_ratio: float = 0.85  # ... and the share of its points on the model (min_inlier_ratio is for
                                    # tracking, where the jump gate also checks the pose): a wrong re-acquisition
                                    # would be trusted by every frame after it
     reloc_after_frames: int = 3    # frames without a pose after which the motion prior is dropped
@@ -107,13 +107,7 @@ def _jump(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
 
 def _shifted(pose: np.ndarray, mm: float) -> list[np.ndarray]:
     """The (4,4) pose translated by ±mm along each camera axis (6 poses)."""
-    out = []
-    for axis in np.eye(3):
-        for sign in (1.0, -1.0):
-            T = pose.copy()
-            T[:3, 3] += sign * mm * 1e-3 * axis
-            out.append(T)
-    return out
+    return [se3.make_pose(pose[:3, :3], pose[:3, 3] + d) for d in 1e-3 * mm * np.vstack([np.eye(3), -np.eye(3)])]
 
 
 class _MotionModel:
