@@ -69,6 +69,7 @@ stages:
       deps:
         - ${item.path}
         - runs/${key}/ingest
+        - runs/${key}/ego_motion
         - stages/track_object.py
         - egoaero/object
         - egoaero/geometry

@@ -147,6 +147,7 @@ slam:
 tracker:
   method: memory_pool
   memory_neighbours: 2
+  ego_motion: true
   fill_gaps: true
   max_gap: 30
   observation:
@@ -170,7 +171,7 @@ tracker:
     alpha_d: 0.5
     alpha_theta: 0.5
     alpha_h: 1.0
-    insert_threshold: 0.9
+    insert_threshold: 0.5
     min_view_deg: 5.0
     complementarity_deg: 20.0
     beta_o: 1.0
@@ -232,6 +233,8 @@ tracker:
     reloc_hypotheses: 2
     still_deg: 1.0
     still_mm: 2.0
+    recheck_deg: 5.0
+    recheck_mm: 5.0
     tie_inliers: 0.03
     tie_residual: 1.25
     reacquire_shift_mm: 15.0

@@ -2,6 +2,7 @@
 # pose optimisation). Units: metres unless a key says mm/px/deg. Every key is required (egoaero.config.build).
 method: memory_pool        # memory_pool | frame_to_frame | icp (the baselines it is measured against)
 memory_neighbours: 2       # E_geo also between each memory frame and its 2 nearest-view memory frames
+ego_motion: true           # the motion prior holds a still object still in the world (stage ego_motion's camera)
 fill_gaps: true            # offline: hidden stretches between tracked frames are interpolated, status INTERPOLATED
 max_gap: 30                # frames; longer gaps stay without a pose
 observation:
@@ -25,7 +26,7 @@ memory_pool:
   alpha_d: 0.5
   alpha_theta: 0.5
   alpha_h: 1.0
-  insert_threshold: 0.9
+  insert_threshold: 0.5
   min_view_deg: 5.0
   complementarity_deg: 20.0
   beta_o: 1.0
@@ -78,6 +79,8 @@ gates:
   reloc_hypotheses: 2                          # each camera axis, the best 2 (by the field) optimised
   still_deg: 1.0
   still_mm: 2.0
+  recheck_deg: 5.0                # a feature consensus this far from the motion prediction is checked
+  recheck_mm: 5.0                 # against a start from the prediction
   tie_inliers: 0.03
   tie_residual: 1.25
   reacquire_shift_mm: 15.0

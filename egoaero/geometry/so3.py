@@ -26,15 +26,11 @@ def hat(w: np.ndarray) -> np.ndarray:
     """
     w = np.asarray(w, dtype=float)
     x, y, z = w[..., 0], w[..., 1], w[..., 2]
-    zero = np.zeros_like(x)
-    return np.stack(
-        [
-            np.stack([zero, -z, y], axis=-1),
-            np.stack([z, zero, -x], axis=-1),
-            np.stack([-y, x, zero], axis=-1),
-        ],
-        axis=-2,
-    )
+    out = np.zeros(w.shape + (3,))  # filled in place: nested np.stack was a hot spot of the pose graph
+    out[..., 0, 1], out[..., 0, 2] = -z, y
+    out[..., 1, 0], out[..., 1, 2] = z, -x
+    out[..., 2, 0], out[..., 2, 1] = -y, x
+    return out
 
 
 def vee(W: np.ndarray) -> np.ndarray:

@@ -27,7 +27,7 @@ class MemoryPoolConfig:
     alpha_d: float = 0.5          # valid-depth ratio R_t^D, 0-1
     alpha_theta: float = 0.5      # view complementarity C_t^θ, 0-1 (saturates at complementarity_deg)
     alpha_h: float = 1.0          # hand occlusion H_t^occ, 0-1
-    insert_threshold: float = 0.9
+    insert_threshold: float = 0.5     # q of a grasped frame: ~0.45 area + 0.5 depth + 0.1 view - 0.35 hand
     min_view_deg: float = 5.0     # BundleTrack: a new keyframe is >= 5 deg from every keyframe
     complementarity_deg: float = 20.0
     beta_o: float = 1.0

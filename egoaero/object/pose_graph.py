@@ -115,6 +115,15 @@ class _Rows:
     b: np.ndarray | None = None
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise a x b of (M,3) arrays (np.cross's axis handling costs more than the products at these sizes)."""
+    out = np.empty_like(a)
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
+
+
 def _canonical_jacobian(R: np.ndarray, p: np.ndarray) -> np.ndarray:
     """d(T^-1 p)/dδξ for T <- exp(δξ^) T: (M,3,6) = R^T [-I, [p]_x] with R (M,3,3), p (M,3) camera frame."""
     M = p.shape[0]
@@ -304,8 +313,8 @@ class PoseGraph:
         for a, b, s0, s1 in geo["segments"]:
             m[s0:s1] = n_hat[s0:s1] @ rel[a, b, :3, :3]
         m = m[ok]
-        Ji = np.concatenate([-m, np.cross(m, pk)], axis=1) / scale
-        Jj = np.concatenate([nh, np.cross(qk, nh)], axis=1) / scale
+        Ji = np.concatenate([-m, _cross(m, pk)], axis=1) / scale
+        Jj = np.concatenate([nh, _cross(qk, nh)], axis=1) / scale
         sw = np.sqrt(self._kernel.weight(r))
         return _Rows(r * sw, Ji * sw[:, None], i[ok], Jj * sw[:, None], j[ok]), raw, ok
 
@@ -324,7 +333,7 @@ class PoseGraph:
         r = sdf[known] / scale
         # d Ω(T^-1 p)/dδξ = ∇Ω^T R^T [-I, [p]_x] = [-m, m x p] with m = R ∇Ω.
         m = np.matmul(poses[node[known], :3, :3], grad[known][:, :, None])[:, :, 0]
-        J = np.concatenate([-m, np.cross(m, p[known])], axis=1) / scale
+        J = np.concatenate([-m, _cross(m, p[known])], axis=1) / scale
         sw = np.sqrt(self._kernel.weight(r))
         return _Rows(r * sw, J * sw[:, None], node[known])
 
@@ -359,7 +368,7 @@ class PoseGraph:
             P[:, 1, 1] = K[1, 1] / zo
             P[:, 1, 2] = -K[1, 1] * qo[:, 1] / zo**2
             c = np.matmul(np.swapaxes(P, 1, 2), gu[:, :, None])[:, :, 0]  # dr/dq
-            J = np.concatenate([c, np.cross(qo, c)], axis=1) / scale       # dq/dδξ = [I, -[q]_x]
+            J = np.concatenate([c, _cross(qo, c)], axis=1) / scale       # dq/dδξ = [I, -[q]_x]
             rs.append(d[out] / scale)
             Js.append(J)
             ns.append(np.full(out.sum(), k))

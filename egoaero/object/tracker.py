@@ -66,6 +66,9 @@ class GateConfig:
     reloc_hypotheses: int = 2      # ... of which the best (by the field) are optimised
     still_deg: float = 1.0         # a prediction this close to the last pose is "not moving"
     still_mm: float = 2.0
+    recheck_deg: float = 5.0       # a feature consensus this far from the motion prediction (within the jump
+    recheck_mm: float = 5.0        # gate) is checked against a start from the prediction: stray matches on a
+                                   # weakly textured surface agree on a wrong turn now and then
     insert_min_inliers: float = 0.9  # a frame joins the memory pool only with at least this inlier ratio ...
     insert_min_feature_inliers: int = 8  # ... and this many feature matches to memory frames that agree with it
     tie_inliers: float = 0.03      # starts whose solutions fit this equally well ...
@@ -87,6 +90,7 @@ class TrackerConfig:
     icp: IcpConfig = field(default_factory=IcpConfig)
     hand_prior: HandPriorConfig = field(default_factory=HandPriorConfig)
     memory_neighbours: int = 2     # E_geo between each memory frame and its nearest-view memory frames (0: none)
+    ego_motion: bool = True        # the motion prior in the world frame of stage ego_motion's camera poses
     fill_gaps: bool = True
     max_gap: int = 30
 
@@ -111,23 +115,45 @@ def _shifted(pose: np.ndarray, mm: float) -> list[np.ndarray]:
 
 
 class _MotionModel:
-    """Constant-velocity prediction on object-to-camera poses: T_pred = (T_{t-1} T_{t-2}^-1) T_{t-1}, used only
-    across consecutive tracked frames (after a gap the velocity is unknown)."""
+    """Constant-velocity prediction of the object's pose in the world frame, used only across consecutive tracked
+    frames (after a gap the velocity is unknown): W_pred = (W_{t-1} W_{t-2}^-1) W_{t-1} with W = C T, C the
+    camera-to-world pose of stage ego_motion and T the object-to-camera pose.
 
-    def __init__(self) -> None:
-        self.last: tuple[int, np.ndarray] | None = None
-        self.velocity: np.ndarray | None = None
+    Predicting in the world frame compensates the head's motion: an object nobody moves stays where it is in the
+    world, not in the moving camera. That is the prior for what the object's own observations cannot pin down (a
+    textureless ball's spin, a tube sliding along itself). Without camera poses C is the identity (a still head).
+    """
+
+    def __init__(self, camera_poses: np.ndarray | None = None) -> None:
+        self.camera_poses = camera_poses  # (T,4,4) camera-to-world, metres, or None
+        self.last: tuple[int, np.ndarray] | None = None  # (frame, object-to-camera pose)
+        self.velocity: np.ndarray | None = None           # (4,4) world-frame motion per frame
+
+    def _camera(self, frame: int) -> np.ndarray:
+        C = self.camera_poses
+        if C is None or frame >= len(C) or not np.isfinite(C[frame]).all():
+            return np.eye(4)
+        return C[frame]
+
+    def moved(self, pose: np.ndarray, src: int, dst: int) -> np.ndarray:
+        """A (4,4) object-to-camera pose at frame `src` as seen from the camera at frame `dst`, the object still in
+        the world: C_dst^-1 C_src T."""
+        return se3.inverse(self._camera(dst)) @ self._camera(src) @ pose
+
+    def still(self, frame: int) -> np.ndarray | None:
+        """The last observed pose seen from the camera at `frame` (the object has not moved in the world)."""
+        return None if self.last is None else self.moved(self.last[1], self.last[0], frame)
 
     def predict(self, frame: int) -> np.ndarray | None:
-        if self.last is None:
-            return None
-        if self.velocity is None or frame != self.last[0] + 1:
-            return self.last[1]
-        return self.velocity @ self.last[1]
+        still = self.still(frame)
+        if still is None or self.velocity is None or self.last is None or frame != self.last[0] + 1:
+            return still
+        C = self._camera(frame)
+        return se3.inverse(C) @ self.velocity @ C @ still
 
     def update(self, frame: int, pose: np.ndarray) -> None:
         if self.last is not None and frame == self.last[0] + 1:
-            self.velocity = pose @ se3.inverse(self.last[1])
+            self.velocity = self._camera(frame) @ pose @ se3.inverse(self._camera(self.last[0]) @ self.last[1])
         else:
             self.velocity = None
         self.last = (frame, pose)
@@ -213,7 +239,8 @@ class MemoryPoolTracker:
     With a hand track (`hand`), a grasped object hidden or turned to unseen views is re-acquired from the palm's
     motion as well as from the pool."""
 
-    def __init__(self, cfg: TrackerConfig, hand: HandMotionPrior | None = None) -> None:
+    def __init__(self, cfg: TrackerConfig, hand: HandMotionPrior | None = None,
+                 camera_poses: np.ndarray | None = None) -> None:
         self.cfg = cfg
         self.hand = hand
         self.history: list[tuple[int, np.ndarray]] = []  # recent observed (frame, pose), bounded
@@ -226,7 +253,7 @@ class MemoryPoolTracker:
         self.graph = PoseGraph(cfg.pose_graph)
         self.field: TSDFVolume | None = None
         self.model_points: np.ndarray | None = None
-        self.motion = _MotionModel()
+        self.motion = _MotionModel(camera_poses)
         self.prev: tuple[ObjectObservation, np.ndarray] | None = None  # last tracked frame
         self.timing: dict[str, float] = {}  # wall seconds per part of the method, summed over frames
 
@@ -248,7 +275,8 @@ class MemoryPoolTracker:
             feats = self.matcher.extract(obs)
         assert self.motion.last is not None
         gap = obs.index - self.motion.last[0]  # frames since the last observed pose
-        last = self.motion.last[1]
+        last = self.motion.still(obs.index)
+        assert last is not None
         predicted = self.motion.predict(obs.index)
         # After more than a short loss the object may be anywhere: match against the whole pool, trust no prior.
         relocalizing = gap > gates.reloc_after_frames
@@ -283,6 +311,10 @@ class MemoryPoolTracker:
             starts.append(last)
             deg, mm = _jump(predicted, last)
             if deg > gates.still_deg or mm > gates.still_mm:
+                starts.append(predicted)
+        elif coarse.pose is not None and not relocalizing and predicted is not None and predicted is not carried:
+            deg, mm = _jump(coarse.pose, predicted)
+            if deg > gates.recheck_deg or mm > gates.recheck_mm:
                 starts.append(predicted)
         best, reason = None, ""
         for initial in starts:
@@ -421,8 +453,9 @@ class MemoryPoolTracker:
         if self.prev is None:
             return None
         prev_obs, prev_pose = self.prev
-        pose = prev_pose.copy()
-        pose[:3, 3] += obs.centroid() - prev_obs.centroid()
+        pose = self.motion.moved(prev_pose, prev_obs.index, obs.index)
+        head = pose @ se3.inverse(prev_pose)  # the previous camera to the current one
+        pose[:3, 3] += obs.centroid() - se3.transform_points(head, prev_obs.centroid()[None])[0]
         return pose
 
     def _turned_hypotheses(self, obs: ObjectObservation, base: np.ndarray | None) -> list[np.ndarray]:
@@ -530,24 +563,29 @@ class IcpBaseline:
         return self._icp.track(obs)
 
 
-def make_tracker(cfg: TrackerConfig, hand: HandMotionPrior | None = None) -> Tracker:
-    """The tracker `tracker.method` names (only the memory-pool method uses a hand track)."""
+def make_tracker(cfg: TrackerConfig, hand: HandMotionPrior | None = None,
+                 camera_poses: np.ndarray | None = None) -> Tracker:
+    """The tracker `tracker.method` names (only the memory-pool method uses a hand track and the (T,4,4)
+    camera-to-world poses of stage ego_motion)."""
     if cfg.method == "gt":
         raise ValueError("tracker.method=gt is the oracle poses of gt/, not a tracker (egoaero.pipeline.track_object)")
     if cfg.method == "memory_pool":
-        return MemoryPoolTracker(cfg, hand)
+        return MemoryPoolTracker(cfg, hand, camera_poses)
     return FrameToFrameTracker(cfg) if cfg.method == "frame_to_frame" else IcpBaseline(cfg)
 
 
 def fill_gaps(results: list[FrameResult], max_gap: int, hand: HandMotionPrior | None = None,
-              carried_deg: float = 15.0, carried_mm: float = 30.0) -> list[FrameResult]:
+              camera_poses: np.ndarray | None = None, carried_deg: float = 15.0, carried_mm: float = 30.0
+              ) -> list[FrameResult]:
     """Offline: frames without a pose between two observed frames at most `max_gap` apart get an interpolated
     pose, with status INTERPOLATED (so nothing downstream mistakes them for observations). When the palm's motion
     carries the pose at one end to the other end within (carried_deg, carried_mm), the object rode in the hand:
     the gap follows the palm (forward from one end, backward from the other, blended); otherwise the SE(3)
-    interpolation of the two poses. Frames before the first or after the last observed frame stay without a pose.
+    interpolation of the two poses in the world frame of the (T,4,4) camera-to-world `camera_poses` (the camera
+    frame without them). Frames before the first or after the last observed frame stay without a pose.
     """
     out = list(results)
+    motion = _MotionModel(camera_poses)
     observed = [t for t, r in enumerate(results) if r.status.observed]
     for a, b in zip(observed[:-1], observed[1:]):
         if not 1 < b - a <= max_gap + 1:
@@ -562,7 +600,7 @@ def fill_gaps(results: list[FrameResult], max_gap: int, hand: HandMotionPrior | 
                 follow = deg <= carried_deg and mm <= carried_mm
         for t in range(a + 1, b):
             s = (t - a) / (b - a)
-            pose = se3.interpolate(Ta, Tb, s)
+            pose = se3.interpolate(motion.moved(Ta, a, t), motion.moved(Tb, b, t), s)
             if follow:
                 fwd, bwd = hand.propagate(Ta, a, t), hand.propagate(Tb, b, t)  # type: ignore[union-attr]
                 if fwd is not None and bwd is not None:

@@ -61,15 +61,33 @@ class TrackingOutput:
         return np.isin(self.status, [s.value for s in TrackStatus if s.has_pose])
 
 
-def track_sequence(seq: Sequence, cfg: TrackerConfig, progress: Callable[[int, int], None] | None = None
-                   ) -> TrackingOutput:
-    """Track the object through every frame of a sequence (needs masks/object; masks/hand is optional)."""
+def _require_masks(seq: Sequence) -> None:
     if not seq.has_masks("object"):
         raise SequenceError(seq.path / "masks" / "object",
                             "track_object needs object masks (masks/object/<stem>.png) until a segment stage exists")
+
+
+def _camera_poses(ctx: StageContext, seq: Sequence) -> np.ndarray:
+    """(T,4,4) camera-to-world poses of stage ego_motion, checked against the sequence."""
+    path = ctx.run.root / outputs.CAMERA_POSES
+    if not path.is_file():
+        raise SequenceError(path, "missing: run stage ego_motion first, or set tracker.ego_motion=false")
+    camera = np.load(path)
+    if camera.shape != (seq.num_frames, 4, 4):
+        raise SequenceError(path, f"expected ({seq.num_frames}, 4, 4) camera-to-world poses, got {camera.shape}")
+    return camera
+
+
+def track_sequence(seq: Sequence, cfg: TrackerConfig, progress: Callable[[int, int], None] | None = None,
+                   camera_poses: np.ndarray | None = None) -> TrackingOutput:
+    """Track the object through every frame of a sequence (needs masks/object; masks/hand is optional).
+
+    camera_poses: (T,4,4) camera-to-world poses of stage ego_motion, metres: the motion prior then holds an object
+    nobody moves still in the world rather than in the moving camera (None: a still head)."""
+    _require_masks(seq)
     est = seq.hand_estimates() if cfg.hand_prior.enabled else None
     hand = None if est is None else HandMotionPrior(est.joints, est.valid, cfg.hand_prior)
-    tracker = make_tracker(cfg, hand)
+    tracker = make_tracker(cfg, hand, camera_poses)
     results: list[FrameResult] = []
     seconds = {"read": 0.0, "observe": 0.0, "track": 0.0}
     T = seq.num_frames
@@ -87,7 +105,7 @@ def track_sequence(seq: Sequence, cfg: TrackerConfig, progress: Callable[[int, i
         if progress is not None:
             progress(frame.index + 1, T)
     if cfg.fill_gaps:
-        results = fill_gaps(results, cfg.max_gap, hand)
+        results = fill_gaps(results, cfg.max_gap, hand, camera_poses)
     poses = np.full((T, 4, 4), np.nan)
     for t, r in enumerate(results):
         if r.pose is not None:
@@ -141,7 +159,9 @@ def _track_object(ctx: StageContext) -> dict[str, Any]:
     if cfg.method == "gt":
         out = oracle_tracking(seq, cfg.memory_pool.max_keyframes)
     else:
-        out = track_sequence(seq, cfg, progress_printer("track_object"))
+        _require_masks(seq)
+        camera = _camera_poses(ctx, seq) if cfg.ego_motion else None
+        out = track_sequence(seq, cfg, progress_printer("track_object"), camera)
     atomic_save_npy(ctx.output(outputs.OBJECT_POSES), out.poses)
     atomic_save_npy(ctx.output(outputs.OBJECT_VALID), out.valid)
     atomic_save_npy(ctx.output(outputs.OBJECT_STATUS), out.status)

@@ -79,16 +79,16 @@ def test_view_direction_is_the_optical_axis_in_the_object_frame():
 
 
 def test_should_insert_needs_quality_and_a_new_view():
-    pool = MemoryPool(MemoryPoolConfig())  # threshold 0.9, min_view_deg 5
-    assert pool.min_view_angle_deg(BASE) == np.inf and pool.should_insert(0.9, BASE)
+    pool = MemoryPool(MemoryPoolConfig())  # threshold 0.5, min_view_deg 5
+    assert pool.min_view_angle_deg(BASE) == np.inf and pool.should_insert(0.5, BASE)
     pool.insert(keyframe(0, BASE, fixed=True), MATCHER)
     three, ten = camera_rotated(BASE, "x", 3.0), camera_rotated(BASE, "x", 10.0)
     assert pool.min_view_angle_deg(three) == pytest.approx(3.0)
     assert pool.min_view_angle_deg(ten) == pytest.approx(10.0)
     assert not pool.should_insert(1.5, three)       # too close to an existing view, however good
     assert pool.should_insert(1.5, ten)
-    assert pool.should_insert(0.9, ten)             # the threshold itself passes
-    assert not pool.should_insert(0.89, ten)        # below the threshold
+    assert pool.should_insert(0.5, ten)             # the threshold itself passes
+    assert not pool.should_insert(0.49, ten)        # below the threshold
     roll = camera_rotated(BASE, "z", 40.0)          # roll about the optical axis alone: the same view
     assert pool.min_view_angle_deg(roll) == pytest.approx(0.0, abs=1e-6)
     assert not pool.should_insert(1.5, roll)

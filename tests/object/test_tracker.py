@@ -13,7 +13,7 @@ from egoaero.object.hand_prior import PALM_KEYPOINTS, HandMotionPrior, HandPrior
 from egoaero.object.observation import canonical_pose
 from egoaero.object.result import FrameResult, TrackStatus
 from egoaero.object.tracker import FrameToFrameTracker, IcpBaseline, MemoryPoolTracker, TrackerConfig, \
-    fill_gaps, make_tracker
+    _MotionModel, fill_gaps, make_tracker
 
 N_FRAMES = 25
 HIDDEN = range(10, 15)  # five frames without an object mask while the object keeps moving
@@ -124,6 +124,35 @@ def test_a_pose_jump_is_rejected_and_tracking_continues(easy, poses):
     assert r.status == TrackStatus.TRACKED
     rot, trans = pose_errors(r.pose, poses[9], results[0].pose, poses[0])
     assert rot < 1.5 and trans < 2.0
+
+
+@pytest.mark.parametrize("recheck_deg", [5.0, 1000.0])
+def test_a_wrong_feature_consensus_is_checked_against_the_motion_prediction(easy, poses, recheck_deg):
+    """Frame 8's feature consensus is turned 20 deg about the object (within the 30 deg jump gate): the start
+    from the motion prediction fits better and wins; with the check off the wrong turn is kept or rejected."""
+    from dataclasses import replace
+
+    from egoaero.object.coarse import CoarseEstimate
+
+    observations, _, _ = easy
+    cfg = TrackerConfig()
+    tracker = MemoryPoolTracker(replace(cfg, gates=replace(cfg.gates, recheck_deg=recheck_deg,
+                                                           recheck_mm=recheck_deg)))
+    results = track(tracker, observations[:8])
+    c = observations[8].centroid()
+    R = so3.exp(np.radians(20.0) * np.array([0.0, 1.0, 0.0]))
+    truth = poses[8] @ se3.inverse(poses[0]) @ results[0].pose
+    coarse = tracker._coarse
+
+    def wrong(obs, feats, predicted, relocalizing):
+        est, refs = coarse(obs, feats, predicted, relocalizing)
+        return CoarseEstimate(se3.make_pose(R, c - R @ c) @ truth, est.inliers, est.matches), refs
+
+    tracker._coarse = wrong
+    r = tracker.track(observations[8])
+    ok = r.pose is not None and max(np.array(pose_errors(r.pose, poses[8], results[0].pose, poses[0]))
+                                    / [1.5, 2.0]) < 1.0
+    assert ok == (recheck_deg < 20.0)
 
 
 # -- the baselines and the factory ---------------------------------------------------------------------------------
@@ -345,3 +374,47 @@ def test_relocalization_hypotheses_find_a_turn_the_field_recognises(easy, poses)
     rot, trans = pose_errors(hyps[0], poses[t], results[0].pose, poses[0])
     assert rot < 2.0 and trans < 3.0, f"{rot:.2f} deg, {trans:.2f} mm"
     assert tracker._turned_hypotheses(observations[t], None) == []
+
+
+# -- ego-motion compensation ---------------------------------------------------------------------------------------
+
+def walking_head(n: int) -> np.ndarray:
+    """(n,4,4) camera-to-world poses of a head turning ever faster (1.5 t^2 deg) and stepping 25 mm per frame."""
+    return np.stack([se3.make_pose(so3.exp(np.radians([0.5, 1.5, -0.25]) * t * t),
+                                   [0.025 * t, 0.004 * t, -0.01 * t]) for t in range(n)])
+
+
+def test_motion_model_predicts_in_the_world_frame():
+    camera = walking_head(6)
+    W0 = se3.make_pose(so3.exp([0.2, -0.4, 0.1]), [0.05, -0.02, 0.5])  # object-to-world
+    still = se3.inverse(camera) @ W0                                  # object-to-camera of a still object
+    model = _MotionModel(camera)
+    model.update(0, still[0])
+    model.update(1, still[1])
+    np.testing.assert_allclose(model.predict(2), still[2], atol=1e-12)
+    np.testing.assert_allclose(model.still(4), still[4], atol=1e-12)  # after a gap: where it stood
+    # A camera-frame model extrapolates the head's last turn onto the object, or keeps it where the camera saw it.
+    plain = _MotionModel()
+    plain.update(0, still[0])
+    plain.update(1, still[1])
+    assert np.degrees(so3.angle((se3.inverse(plain.predict(2)) @ still[2])[:3, :3])) > 2.0
+    assert np.degrees(so3.angle((se3.inverse(plain.still(4)) @ still[4])[:3, :3])) > 10.0
+    # An object moving at a constant world velocity V is predicted exactly too.
+    V = se3.make_pose(so3.exp([0.0, 0.0, 0.05]), [0.01, 0.0, 0.0])
+    moving = se3.inverse(camera) @ np.stack([np.linalg.matrix_power(V, t) @ W0 for t in range(6)])
+    model = _MotionModel(camera)
+    model.update(2, moving[2])
+    model.update(3, moving[3])
+    np.testing.assert_allclose(model.predict(4), moving[4], atol=1e-12)
+
+
+def test_gap_filling_holds_a_still_object_still_under_a_moving_head():
+    camera = walking_head(7)
+    W = se3.make_pose(so3.exp([0.1, 0.3, 0.0]), [0.0, 0.0, 0.5])
+    still = se3.inverse(camera) @ W
+    results = [observed(still[0])] + [lost() for _ in range(5)] + [observed(still[6])]
+    out = fill_gaps(results, 30, camera_poses=camera)
+    for t in range(1, 6):
+        np.testing.assert_allclose(out[t].pose, still[t], atol=1e-9)
+    plain = fill_gaps(results, 30)  # interpolated in the camera frame: the head's turn is not a screw motion
+    assert max(pose_errors(plain[t].pose, still[t], still[0], still[0])[1] for t in range(1, 6)) > 5.0

@@ -113,6 +113,27 @@ def test_track_object_without_masks_fails_naming_the_folder_and_keeps_old_output
     assert [p.name for p in run.iterdir()] == ["track_object"]  # and no temp folder behind
 
 
+def test_track_object_needs_the_camera_poses_of_ego_motion_unless_told_not_to(tiny, tmp_path):
+    from egoaero.io import SequenceError
+    from egoaero.pipeline import run_stage
+
+    import cv2
+
+    seq, *_ = tiny
+    (seq / "masks" / "object").mkdir(parents=True)
+    for t in range(6):  # empty object masks: the object is never seen
+        cv2.imwrite(str(seq / "masks" / "object" / f"{t:06d}.png"), np.zeros((48, 64), np.uint8))
+    run = tmp_path / "run"
+    with pytest.raises(SequenceError, match=r"ego_motion/camera_poses.npy.*run stage ego_motion first"):
+        run_stage("track_object", seq, run, compose())
+    (run / outputs.CAMERA_POSES).parent.mkdir(parents=True)
+    np.save(run / outputs.CAMERA_POSES, np.tile(np.eye(4), (5, 1, 1)))
+    with pytest.raises(SequenceError, match=r"expected \(6, 4, 4\) camera-to-world poses, got \(5, 4, 4\)"):
+        run_stage("track_object", seq, run, compose())
+    record = run_stage("track_object", seq, run, compose(["tracker.ego_motion=false"]))
+    assert record["status"]["lost"] == 6  # empty masks: every frame reported lost, none guessed
+
+
 def test_the_with_cad_oracle_takes_gt_poses_and_mesh_and_refuses_a_tracker_frame(tiny, tmp_path):
     from egoaero.pipeline import run_stage
 
