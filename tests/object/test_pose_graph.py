@@ -200,6 +200,21 @@ def test_mask_rows_jacobian_matches_finite_differences():
     np.testing.assert_allclose(dense_jacobian(rows, 1), J_num, atol=1e-5 * np.abs(J_num).max())
 
 
+def test_silhouette_distance_is_exact_and_the_same_every_call():
+    """OpenCV 5.1's precise distance transform varied by ~1e-7 px between identical calls on ragged masks, which
+    Gauss-Newton turned into different tracks for the same input."""
+    obs = silhouette_observation()
+    rng = np.random.default_rng(3)
+    obs.object_mask[rng.random(obs.object_mask.shape) < 0.05] = True  # ragged: speckles off the silhouette
+    first, grad = silhouette_distance(obs)
+    for _ in range(30):
+        again, grad_again = silhouette_distance(obs)
+        assert np.array_equal(again, first) and np.array_equal(grad_again, grad)
+    allowed = np.argwhere(obs.object_mask | obs.hand_mask)
+    for r, c in rng.integers(0, obs.object_mask.shape, (20, 2)):
+        assert first[r, c] == pytest.approx(np.sqrt(((allowed - [r, c]) ** 2).sum(axis=1).min()), abs=1e-5)
+
+
 def test_mask_rows_skip_points_inside_the_silhouette_and_outside_the_crop():
     obs = silhouette_observation()
     T = se3.make_pose(np.eye(3), np.array([0.0, 0.0, 0.4]))
