@@ -114,6 +114,29 @@ def _shifted(pose: np.ndarray, mm: float) -> list[np.ndarray]:
     return [se3.make_pose(pose[:3, :3], pose[:3, 3] + d) for d in 1e-3 * mm * np.vstack([np.eye(3), -np.eye(3)])]
 
 
+class _Head:
+    """The head's motion between frames from stage ego_motion's (T,4,4) camera-to-world poses (None, or a frame
+    without a pose: a still head)."""
+
+    def __init__(self, camera_poses: np.ndarray | None = None) -> None:
+        self.camera_poses = camera_poses
+
+    def camera(self, frame: int) -> np.ndarray:
+        C = self.camera_poses
+        if C is None or frame >= len(C) or not np.isfinite(C[frame]).all():
+            return np.eye(4)
+        return C[frame]
+
+    def between(self, src: int, dst: int) -> np.ndarray:
+        """(4,4) camera at frame `src` -> camera at frame `dst`: C_dst^-1 C_src."""
+        return se3.inverse(self.camera(dst)) @ self.camera(src)
+
+    def moved(self, pose: np.ndarray, src: int, dst: int) -> np.ndarray:
+        """A (4,4) object-to-camera pose at frame `src` as seen from the camera at frame `dst`, the object still in
+        the world."""
+        return self.between(src, dst) @ pose
+
+
 class _MotionModel:
     """Constant-velocity prediction of the object's pose in the world frame, used only across consecutive tracked
     frames (after a gap the velocity is unknown): W_pred = (W_{t-1} W_{t-2}^-1) W_{t-1} with W = C T, C the
@@ -125,35 +148,25 @@ class _MotionModel:
     """
 
     def __init__(self, camera_poses: np.ndarray | None = None) -> None:
-        self.camera_poses = camera_poses  # (T,4,4) camera-to-world, metres, or None
+        self.head = _Head(camera_poses)
         self.last: tuple[int, np.ndarray] | None = None  # (frame, object-to-camera pose)
         self.velocity: np.ndarray | None = None           # (4,4) world-frame motion per frame
 
-    def _camera(self, frame: int) -> np.ndarray:
-        C = self.camera_poses
-        if C is None or frame >= len(C) or not np.isfinite(C[frame]).all():
-            return np.eye(4)
-        return C[frame]
-
-    def moved(self, pose: np.ndarray, src: int, dst: int) -> np.ndarray:
-        """A (4,4) object-to-camera pose at frame `src` as seen from the camera at frame `dst`, the object still in
-        the world: C_dst^-1 C_src T."""
-        return se3.inverse(self._camera(dst)) @ self._camera(src) @ pose
-
     def still(self, frame: int) -> np.ndarray | None:
         """The last observed pose seen from the camera at `frame` (the object has not moved in the world)."""
-        return None if self.last is None else self.moved(self.last[1], self.last[0], frame)
+        return None if self.last is None else self.head.moved(self.last[1], self.last[0], frame)
 
     def predict(self, frame: int) -> np.ndarray | None:
         still = self.still(frame)
         if still is None or self.velocity is None or self.last is None or frame != self.last[0] + 1:
             return still
-        C = self._camera(frame)
+        C = self.head.camera(frame)
         return se3.inverse(C) @ self.velocity @ C @ still
 
     def update(self, frame: int, pose: np.ndarray) -> None:
         if self.last is not None and frame == self.last[0] + 1:
-            self.velocity = self._camera(frame) @ pose @ se3.inverse(self._camera(self.last[0]) @ self.last[1])
+            self.velocity = (self.head.camera(frame) @ pose
+                             @ se3.inverse(self.head.camera(self.last[0]) @ self.last[1]))
         else:
             self.velocity = None
         self.last = (frame, pose)
@@ -453,8 +466,8 @@ class MemoryPoolTracker:
         if self.prev is None:
             return None
         prev_obs, prev_pose = self.prev
-        pose = self.motion.moved(prev_pose, prev_obs.index, obs.index)
-        head = pose @ se3.inverse(prev_pose)  # the previous camera to the current one
+        head = self.motion.head.between(prev_obs.index, obs.index)
+        pose = head @ prev_pose
         pose[:3, 3] += obs.centroid() - se3.transform_points(head, prev_obs.centroid()[None])[0]
         return pose
 
@@ -585,7 +598,7 @@ def fill_gaps(results: list[FrameResult], max_gap: int, hand: HandMotionPrior | 
     frame without them). Frames before the first or after the last observed frame stay without a pose.
     """
     out = list(results)
-    motion = _MotionModel(camera_poses)
+    head = _Head(camera_poses)
     observed = [t for t, r in enumerate(results) if r.status.observed]
     for a, b in zip(observed[:-1], observed[1:]):
         if not 1 < b - a <= max_gap + 1:
@@ -600,7 +613,7 @@ def fill_gaps(results: list[FrameResult], max_gap: int, hand: HandMotionPrior | 
                 follow = deg <= carried_deg and mm <= carried_mm
         for t in range(a + 1, b):
             s = (t - a) / (b - a)
-            pose = se3.interpolate(motion.moved(Ta, a, t), motion.moved(Tb, b, t), s)
+            pose = se3.interpolate(head.moved(Ta, a, t), head.moved(Tb, b, t), s)
             if follow:
                 fwd, bwd = hand.propagate(Ta, a, t), hand.propagate(Tb, b, t)  # type: ignore[union-attr]
                 if fwd is not None and bwd is not None:
