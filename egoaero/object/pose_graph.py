@@ -20,9 +20,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.ndimage import distance_transform_edt
 
 from egoaero.geometry import se3, so3
+from egoaero.geometry.distance import distance_to_mask
 from egoaero.geometry.robust import RobustKernel
 from egoaero.object.field import ObjectField
 from egoaero.object.observation import ObjectObservation
@@ -168,11 +168,7 @@ class _Atlas:
 def silhouette_distance(obs: ObjectObservation) -> tuple[np.ndarray, np.ndarray]:
     """Distance (h,w) float32, pixels, from each crop pixel to the nearest pixel that may show the object (object
     mask or hand mask, the hand being an occluder), and its (h,w,2) image gradient (d/du, d/dv)."""
-    allowed = obs.object_mask | obs.hand_mask
-    # SciPy's exact transform: OpenCV's DIST_MASK_PRECISE (5.1) differs by ~1e-7 px between identical calls,
-    # which the Gauss-Newton iterations amplify into different tracks (same seed, different outputs).
-    dist = distance_transform_edt(~allowed).astype(np.float32) if allowed.any() else \
-        np.full(allowed.shape, np.float32(allowed.size))
+    dist = distance_to_mask(obs.object_mask | obs.hand_mask)
     gv, gu = np.gradient(dist)
     return dist, np.stack([gu, gv], axis=-1).astype(np.float32)
 

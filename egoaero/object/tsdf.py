@@ -37,6 +37,7 @@ import numpy as np
 import trimesh
 from skimage.measure import marching_cubes
 
+from egoaero.geometry.distance import distance_to_mask
 from egoaero.object.field import FieldSample
 
 _NEAR_M = 1e-3  # voxels closer to the camera plane than this (or behind it) have no image
@@ -108,10 +109,9 @@ def _pixels_to_occluder(occluder: np.ndarray) -> np.ndarray:
     if not occluder.any():
         return np.full((h, w), 1e6, np.float32)
     touches_edge = bool(occluder[0].any() or occluder[-1].any() or occluder[:, 0].any() or occluder[:, -1].any())
-    src = np.full((h + 2, w + 2), 0 if touches_edge else 1, np.uint8)
-    src[1:-1, 1:-1] = ~occluder  # distanceTransform measures to the nearest zero pixel
-    dist = cv2.distanceTransform(src, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
-    return dist[1:-1, 1:-1].astype(np.float32)
+    padded = np.full((h + 2, w + 2), touches_edge)
+    padded[1:-1, 1:-1] = occluder
+    return distance_to_mask(padded)[1:-1, 1:-1]
 
 
 class TSDFVolume:

@@ -200,19 +200,15 @@ def test_mask_rows_jacobian_matches_finite_differences():
     np.testing.assert_allclose(dense_jacobian(rows, 1), J_num, atol=1e-5 * np.abs(J_num).max())
 
 
-def test_silhouette_distance_is_exact_and_the_same_every_call():
-    """OpenCV 5.1's precise distance transform varied by ~1e-7 px between identical calls on ragged masks, which
-    Gauss-Newton turned into different tracks for the same input."""
+def test_silhouette_distance_counts_the_hand_as_silhouette_and_its_gradient_points_away():
+    """The L-shape u < 40 or v < 30, with a hand over the corner block u >= 100, v >= 80."""
     obs = silhouette_observation()
-    rng = np.random.default_rng(3)
-    obs.object_mask[rng.random(obs.object_mask.shape) < 0.05] = True  # ragged: speckles off the silhouette
-    first, grad = silhouette_distance(obs)
-    for _ in range(30):
-        again, grad_again = silhouette_distance(obs)
-        assert np.array_equal(again, first) and np.array_equal(grad_again, grad)
-    allowed = np.argwhere(obs.object_mask | obs.hand_mask)
-    for r, c in rng.integers(0, obs.object_mask.shape, (20, 2)):
-        assert first[r, c] == pytest.approx(np.sqrt(((allowed - [r, c]) ** 2).sum(axis=1).min()), abs=1e-5)
+    obs.hand_mask[80:, 100:] = True
+    dist, grad = silhouette_distance(obs)
+    assert np.all(dist[obs.object_mask | obs.hand_mask] == 0)
+    assert dist[60, 50] == pytest.approx(11.0)            # nearest: column 39 (row 29 is 31 away)
+    assert dist[75, 95] == pytest.approx(np.hypot(5, 5))  # nearest: the hand's corner (80, 100)
+    assert grad[60, 50, 0] == pytest.approx(1.0) and grad[60, 50, 1] == pytest.approx(0.0)
 
 
 def test_mask_rows_skip_points_inside_the_silhouette_and_outside_the_crop():
