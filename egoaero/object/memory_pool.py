@@ -147,29 +147,43 @@ class MemoryPool:
     def overlap(self, keyframe: Keyframe, obs: ObjectObservation, pose: np.ndarray) -> float:
         """Overlap(F_k, F_t): fraction of the keyframe's sampled surface points that, moved by the object-to-camera
         `pose` of the current frame, land on the current visible object at a consistent depth."""
-        p = keyframe.obs.sampled_points()
-        if len(p) == 0 or obs.empty:
-            return 0.0
-        q = se3.transform_points(pose @ se3.inverse(keyframe.pose), p)
+        return float(self.overlaps([keyframe], obs, pose)[0])
+
+    def overlaps(self, keyframes: list[Keyframe], obs: ObjectObservation, pose: np.ndarray) -> np.ndarray:
+        """(P,) Overlap(F_k, F_t) of each of `keyframes`, all projected together (one set of array operations for
+        the whole pool rather than one per keyframe)."""
+        out = np.zeros(len(keyframes))
+        points = [k.obs.sampled_points() for k in keyframes]
+        counts = np.array([len(p) for p in points])
+        if obs.empty or counts.sum() == 0:
+            return out
+        q = np.concatenate([p @ T[:3, :3].T + T[:3, 3] for p, T in
+                            zip(points, pose @ se3.inverse(np.stack([k.pose for k in keyframes])))])
+        owner = np.repeat(np.arange(len(keyframes)), counts)
         z = q[:, 2]
         front = z > 1e-6
+        zs = np.where(front, z, 1)
         K = obs.K
-        u = np.round(K[0, 0] * q[:, 0] / np.where(front, z, 1) + K[0, 2]).astype(int)
-        v = np.round(K[1, 1] * q[:, 1] / np.where(front, z, 1) + K[1, 2]).astype(int)
+        u = np.round(K[0, 0] * q[:, 0] / zs + K[0, 2]).astype(int)
+        v = np.round(K[1, 1] * q[:, 1] / zs + K[1, 2]).astype(int)
         h, w = obs.valid.shape
-        inside = front & (u >= 0) & (v >= 0) & (u < w) & (v < h)
-        hit = np.zeros(len(p), bool)
-        hit[inside] = obs.valid[v[inside], u[inside]] & (
-            np.abs(obs.depth[v[inside], u[inside]] - z[inside]) < self.cfg.overlap_depth_mm * 1e-3)
-        return float(hit.mean())
+        inside = np.flatnonzero(front & (u >= 0) & (v >= 0) & (u < w) & (v < h))
+        ui, vi = u[inside], v[inside]
+        hit = obs.valid[vi, ui] & (np.abs(obs.depth[vi, ui] - z[inside]) < self.cfg.overlap_depth_mm * 1e-3)
+        hits = np.bincount(owner[inside], weights=hit, minlength=len(keyframes))
+        has = counts > 0
+        out[has] = hits[has] / counts[has]
+        return out
 
     def selection_scores(self, obs: ObjectObservation, coarse_pose: np.ndarray) -> np.ndarray:
         """(P,) s(k,t) of every keyframe for the current observation at its coarse pose T̃_t."""
         cfg = self.cfg
-        R = coarse_pose[:3, :3]
-        return np.array([cfg.beta_o * self.overlap(k, obs, coarse_pose)
-                         - cfg.beta_r * float(so3.geodesic_distance(k.pose[:3, :3], R))
-                         + cfg.beta_q * k.quality for k in self.keyframes])
+        if not self.keyframes:
+            return np.zeros(0)
+        rotation = so3.geodesic_distance(np.stack([k.pose[:3, :3] for k in self.keyframes]), coarse_pose[:3, :3])
+        quality = np.array([k.quality for k in self.keyframes])
+        return (cfg.beta_o * self.overlaps(self.keyframes, obs, coarse_pose) - cfg.beta_r * rotation
+                + cfg.beta_q * quality)
 
     def select(self, obs: ObjectObservation, coarse_pose: np.ndarray, k: int | None = None) -> list[Keyframe]:
         """K_t: the top-K keyframes by s(k,t), best first."""

@@ -7,11 +7,13 @@ costs tens of kilobytes, not a full 640x480 point map: the pool's memory is boun
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import cv2
 import numpy as np
 
 from egoaero.geometry.camera import depth_to_points_and_normals
+from egoaero.geometry.distance import distance_to_mask
 
 
 @dataclass(frozen=True)
@@ -68,21 +70,52 @@ class ObjectObservation:
     def empty(self) -> bool:
         return self.sample.size == 0
 
+    # The derived arrays below are computed once per observation: a keyframe's observation takes part in the
+    # pose graph of many frames, and every start of a frame. Read-only, so no caller can change them for others.
+
     def sampled_points(self) -> np.ndarray:
-        """(N,3) float64 camera-frame points of the dense subsample, metres."""
-        return self.points.reshape(-1, 3)[self.sample].astype(float)
+        """(N,3) float64 camera-frame points of the dense subsample, metres (read-only)."""
+        return self._flat64[2]
 
     def sampled_normals(self) -> np.ndarray:
-        """(N,3) float64 camera-frame normals of the dense subsample."""
-        return self.normals.reshape(-1, 3)[self.sample].astype(float)
+        """(N,3) float64 camera-frame normals of the dense subsample (read-only)."""
+        return self._flat64[3]
+
+    def flat_points_and_normals(self) -> tuple[np.ndarray, np.ndarray]:
+        """(h*w,3) float64 camera-frame points, metres, and normals of every crop pixel, row-major (read-only)."""
+        return self._flat64[0], self._flat64[1]
+
+    @cached_property
+    def _flat64(self) -> tuple[np.ndarray, ...]:
+        points = self.points.reshape(-1, 3).astype(float)
+        normals = self.normals.reshape(-1, 3).astype(float)
+        out = (points, normals, points[self.sample], normals[self.sample])
+        for a in out:
+            a.flags.writeable = False
+        return out
+
+    @cached_property
+    def silhouette(self) -> tuple[np.ndarray, np.ndarray]:
+        """Distance (h,w) float32, pixels, from each crop pixel to the nearest pixel that may show the object
+        (object mask or hand mask, the hand being an occluder), and its (h,w,2) image gradient (d/du, d/dv);
+        read-only."""
+        dist = distance_to_mask(self.object_mask | self.hand_mask)
+        gv, gu = np.gradient(dist)
+        out = (dist, np.stack([gu, gv], axis=-1).astype(np.float32))
+        for a in out:
+            a.flags.writeable = False
+        return out
 
     def centroid(self) -> np.ndarray:
         """(3,) mean of the valid object points, camera frame, metres."""
         return self.points[self.valid].astype(float).mean(axis=0)
 
     def nbytes(self) -> int:
-        return sum(a.nbytes for a in (self.gray, self.depth, self.points, self.normals, self.object_mask,
-                                      self.hand_mask, self.valid, self.sample))
+        """Bytes held by the observation's arrays, the derived ones computed so far included."""
+        own = (self.gray, self.depth, self.points, self.normals, self.object_mask, self.hand_mask, self.valid,
+               self.sample)
+        derived = [a for name in ("_flat64", "silhouette") for a in self.__dict__.get(name, ())]
+        return sum(a.nbytes for a in (*own, *derived))
 
 
 def _disk(radius: int) -> np.ndarray:

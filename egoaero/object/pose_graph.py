@@ -22,7 +22,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from egoaero.geometry import se3, so3
-from egoaero.geometry.distance import distance_to_mask
 from egoaero.geometry.robust import RobustKernel
 from egoaero.object.field import ObjectField
 from egoaero.object.observation import ObjectObservation
@@ -141,21 +140,34 @@ class _Atlas:
         self.offset = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
         self.height = np.array([n.obs.valid.shape[0] for n in nodes])
         self.width = np.array([n.obs.valid.shape[1] for n in nodes])
-        self.K = np.stack([n.obs.K for n in nodes])
-        self.points = np.concatenate([n.obs.points.reshape(-1, 3) for n in nodes]).astype(float)
-        self.normals = np.concatenate([n.obs.normals.reshape(-1, 3) for n in nodes]).astype(float)
+        K = np.stack([n.obs.K for n in nodes])
+        # Per-node intrinsics as flat arrays: a per-row gather of (3,3) matrices costs more than the projection.
+        self.fx, self.fy, self.cx, self.cy = K[:, 0, 0], K[:, 1, 1], K[:, 0, 2], K[:, 1, 2]
+        flat = [n.obs.flat_points_and_normals() for n in nodes]
+        self.points = np.concatenate([f[0] for f in flat])
+        self.normals = np.concatenate([f[1] for f in flat])
         self.valid = np.concatenate([n.obs.valid.ravel() for n in nodes])
+        self.empty = np.array([n.obs.empty for n in nodes])
+        self._nodes = nodes
+        self._silhouette: tuple[np.ndarray, np.ndarray] | None = None
+
+    def silhouette(self) -> tuple[np.ndarray, np.ndarray]:
+        """The nodes' silhouette distances (ObjectObservation.silhouette) flattened like the crops: (S,) float32
+        pixels and (S,2) gradient."""
+        if self._silhouette is None:
+            self._silhouette = (np.concatenate([n.obs.silhouette[0].ravel() for n in self._nodes]),
+                                np.concatenate([n.obs.silhouette[1].reshape(-1, 2) for n in self._nodes]))
+        return self._silhouette
 
     def pixel(self, node: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Project camera-frame points q (M,3) of `node` (M,) into that node's crop.
 
         Returns (M,) float u, v (crop pixels) and (M,) bool inside the crop and in front of the camera."""
-        K = self.K[node]
         z = q[:, 2]
         front = z > 1e-6
         zs = np.where(front, z, 1.0)
-        u = K[:, 0, 0] * q[:, 0] / zs + K[:, 0, 2]
-        v = K[:, 1, 1] * q[:, 1] / zs + K[:, 1, 2]
+        u = self.fx[node] * q[:, 0] / zs + self.cx[node]
+        v = self.fy[node] * q[:, 1] / zs + self.cy[node]
         inside = front & (u >= 0) & (v >= 0) & (u <= self.width[node] - 1) & (v <= self.height[node] - 1)
         return u, v, inside
 
@@ -163,14 +175,6 @@ class _Atlas:
         col = np.where(inside, np.round(u), 0).astype(np.int64)
         row = np.where(inside, np.round(v), 0).astype(np.int64)
         return self.offset[node] + row * self.width[node] + col
-
-
-def silhouette_distance(obs: ObjectObservation) -> tuple[np.ndarray, np.ndarray]:
-    """Distance (h,w) float32, pixels, from each crop pixel to the nearest pixel that may show the object (object
-    mask or hand mask, the hand being an occluder), and its (h,w,2) image gradient (d/du, d/dv)."""
-    dist = distance_to_mask(obs.object_mask | obs.hand_mask)
-    gv, gu = np.gradient(dist)
-    return dist, np.stack([gu, gv], axis=-1).astype(np.float32)
 
 
 class PoseGraph:
@@ -200,10 +204,10 @@ class PoseGraph:
         sampled = [n.obs.sampled_points() for n in nodes]
         sampled_n = [n.obs.sampled_normals() for n in nodes]
         geo = self._geo_rows_setup(geo_pairs, sampled, sampled_n)
+        geo_current = self._geo_rows_setup([(i, j) for i, j in geo_pairs if i == 0], sampled, sampled_n)
         feat = self._feat_setup(edges)
         use_sdf = field is not None and field.ready and cfg.weights.sdf > 0
         use_mask = model_points is not None and len(model_points) > 0 and cfg.weights.mask > 0
-        masks = [silhouette_distance(n.obs) for n in nodes] if use_mask else []
         it = 0
         cost = float("nan")
         for it in range(1, cfg.iterations + 1):
@@ -213,7 +217,7 @@ class PoseGraph:
             terms = [(cfg.weights.feat, self._feat_rows(poses, feat)),
                      (cfg.weights.geo, self._geo_rows(poses, atlas, geo)[0]),
                      (cfg.weights.sdf, self._sdf_rows(poses, sampled, field) if use_sdf else None),
-                     (cfg.weights.mask, self._mask_rows(poses, nodes, masks, model_points) if use_mask else None)]
+                     (cfg.weights.mask, self._mask_rows(poses, atlas, model_points) if use_mask else None)]
             for lam, rows in terms:
                 if rows is not None and rows.r.size:
                     cost += self._accumulate(H, g, rows, lam / rows.r.size)
@@ -232,7 +236,7 @@ class PoseGraph:
             if (np.degrees(np.linalg.norm(dxi[:, 3:], axis=1)).max() < cfg.stop_deg
                     and 1e3 * np.linalg.norm(dxi[:, :3], axis=1).max() < cfg.stop_mm):
                 break
-        return self._diagnose(poses, atlas, geo, sampled, field if use_sdf else None, N, it, cost)
+        return self._diagnose(poses, atlas, geo_current, sampled, field if use_sdf else None, N, it, cost)
 
     # -- residual terms ------------------------------------------------------------------------------------------
 
@@ -296,8 +300,8 @@ class PoseGraph:
         u, v, inside = atlas.pixel(j, q)
         flat = atlas.flat_index(j, u, v, inside)
         ok = inside & atlas.valid[flat]
-        p_hat = atlas.points[flat]
-        n_hat = atlas.normals[flat]
+        p_hat = atlas.points.take(flat, axis=0)
+        n_hat = atlas.normals.take(flat, axis=0)
         diff = q - p_hat
         ok &= np.einsum("ma,ma->m", diff, diff) < (cfg.geo_gate_mm * 1e-3) ** 2
         ok &= np.einsum("ma,ma->m", n_q, n_hat) > np.cos(np.radians(cfg.geo_normal_deg))
@@ -305,17 +309,18 @@ class PoseGraph:
         if not ok.any():
             return None, raw, ok
         scale = cfg.geo_scale_mm * 1e-3
-        r = raw[ok] / scale
-        nh, pk, qk = n_hat[ok], p[ok], q[ok]
+        keep = np.flatnonzero(ok)
+        r = raw[keep] / scale
+        nh, pk, qk = n_hat.take(keep, axis=0), p.take(keep, axis=0), q.take(keep, axis=0)
         # With m = (T_j T_i^-1 rotation)^T n̂:  dr/dδξ_i = [-m, m x p] and dr/dδξ_j = [n̂, q x n̂].
         m = np.empty_like(n_hat)
         for a, b, s0, s1 in geo["segments"]:
             m[s0:s1] = n_hat[s0:s1] @ rel[a, b, :3, :3]
-        m = m[ok]
+        m = m.take(keep, axis=0)
         Ji = np.concatenate([-m, _cross(m, pk)], axis=1) / scale
         Jj = np.concatenate([nh, _cross(qk, nh)], axis=1) / scale
         sw = np.sqrt(self._kernel.weight(r))
-        return _Rows(r * sw, Ji * sw[:, None], i[ok], Jj * sw[:, None], j[ok]), raw, ok
+        return _Rows(r * sw, Ji * sw[:, None], i[keep], Jj * sw[:, None], j[keep]), raw, ok
 
     def _sdf_rows(self, poses: np.ndarray, sampled: list[np.ndarray], field: ObjectField) -> _Rows | None:
         """E_sdf: ρ(|Ω(T_i^-1 p)|) for every sampled point where the field is known."""
@@ -323,64 +328,60 @@ class PoseGraph:
         if node.size == 0:
             return None
         p = np.concatenate(sampled)
+        bounds = np.cumsum([0] + [len(s) for s in sampled])
         inv = se3.inverse(poses)
-        x = np.einsum("mab,mb->ma", inv[node, :3, :3], p) + inv[node, :3, 3]
+        x = np.empty_like(p)
+        for k, (s0, s1) in enumerate(zip(bounds[:-1], bounds[1:])):  # one product per node, not a per-row gather
+            x[s0:s1] = p[s0:s1] @ inv[k, :3, :3].T + inv[k, :3, 3]
         sdf, grad, known = field.sdf_and_gradient(x)
         if not known.any():
             return None
         scale = self.cfg.sdf_scale_mm * 1e-3
-        r = sdf[known] / scale
         # d Ω(T^-1 p)/dδξ = ∇Ω^T R^T [-I, [p]_x] = [-m, m x p] with m = R ∇Ω.
-        m = np.matmul(poses[node[known], :3, :3], grad[known][:, :, None])[:, :, 0]
-        J = np.concatenate([-m, _cross(m, p[known])], axis=1) / scale
+        m = np.empty_like(grad)
+        for k, (s0, s1) in enumerate(zip(bounds[:-1], bounds[1:])):
+            m[s0:s1] = grad[s0:s1] @ poses[k, :3, :3].T
+        keep = np.flatnonzero(known)
+        r = sdf[keep] / scale
+        m = m.take(keep, axis=0)
+        J = np.concatenate([-m, _cross(m, p.take(keep, axis=0))], axis=1) / scale
         sw = np.sqrt(self._kernel.weight(r))
-        return _Rows(r * sw, J * sw[:, None], node[known])
+        return _Rows(r * sw, J * sw[:, None], node[keep])
 
-    def _mask_rows(self, poses: np.ndarray, nodes: list[GraphNode], masks: list[tuple[np.ndarray, np.ndarray]],
-                   model: np.ndarray) -> _Rows | None:
+    def _mask_rows(self, poses: np.ndarray, atlas: _Atlas, model: np.ndarray) -> _Rows | None:
         """E_mask: the projected model must fall on the silhouette: residual = distance (px) from the projection to
-        the nearest object-or-hand pixel, zero inside. Points projecting outside the crop carry no residual."""
-        rs, Js, ns = [], [], []
-        scale = self.cfg.mask_scale_px
-        for k, (node, (dist, grad)) in enumerate(zip(nodes, masks)):
-            if node.obs.empty:
-                continue
-            q = model @ poses[k, :3, :3].T + poses[k, :3, 3]
-            K = node.obs.K
-            z = q[:, 2]
-            front = z > 1e-6
-            zs = np.where(front, z, 1.0)
-            u = K[0, 0] * q[:, 0] / zs + K[0, 2]
-            v = K[1, 1] * q[:, 1] / zs + K[1, 2]
-            h, w = dist.shape
-            ok = front & (u >= 0) & (v >= 0) & (u <= w - 1) & (v <= h - 1)
-            col, row = np.round(u[ok]).astype(int), np.round(v[ok]).astype(int)
-            d = dist[row, col]
-            out = d > 0
-            if not out.any():
-                continue
-            qo, zo, gu = q[ok][out], zs[ok][out], grad[row[out], col[out]]
-            # d(u,v)/dq of the pinhole projection, then dq/dδξ.
-            P = np.zeros((qo.shape[0], 2, 3))
-            P[:, 0, 0] = K[0, 0] / zo
-            P[:, 0, 2] = -K[0, 0] * qo[:, 0] / zo**2
-            P[:, 1, 1] = K[1, 1] / zo
-            P[:, 1, 2] = -K[1, 1] * qo[:, 1] / zo**2
-            c = np.matmul(np.swapaxes(P, 1, 2), gu[:, :, None])[:, :, 0]  # dr/dq
-            J = np.concatenate([c, _cross(qo, c)], axis=1) / scale       # dq/dδξ = [I, -[q]_x]
-            rs.append(d[out] / scale)
-            Js.append(J)
-            ns.append(np.full(out.sum(), k))
-        if not rs:
+        the nearest object-or-hand pixel, zero inside. Points projecting outside the crop carry no residual.
+
+        All nodes at once: the model (P,3) canonical frame in every node's camera, node-major rows."""
+        N, P = poses.shape[0], model.shape[0]
+        q = (np.einsum("nab,pb->npa", poses[:, :3, :3], model) + poses[:, None, :3, 3]).reshape(-1, 3)
+        node = np.repeat(np.arange(N), P)
+        u, v, inside = atlas.pixel(node, q)
+        inside &= ~atlas.empty[node]
+        flat = atlas.flat_index(node, u, v, inside)
+        dist, grad = atlas.silhouette()
+        d = np.where(inside, dist.take(flat), 0.0)
+        out = np.flatnonzero(d > 0)
+        if out.size == 0:
             return None
-        r = np.concatenate(rs)
+        scale = self.cfg.mask_scale_px
+        qo, no, gu = q.take(out, axis=0), node[out], grad.take(flat[out], axis=0)
+        zo = qo[:, 2]
+        fx, fy = atlas.fx[no], atlas.fy[no]
+        # dr/dq = (d(u,v)/dq)^T ∇d of the pinhole projection, then dq/dδξ = [I, -[q]_x].
+        c = np.empty_like(qo)
+        c[:, 0] = gu[:, 0] * fx / zo
+        c[:, 1] = gu[:, 1] * fy / zo
+        c[:, 2] = -(gu[:, 0] * fx * qo[:, 0] + gu[:, 1] * fy * qo[:, 1]) / zo**2
+        J = np.concatenate([c, _cross(qo, c)], axis=1) / scale
+        r = d[out] / scale
         sw = np.sqrt(self._kernel.weight(r))
         # The normaliser counts every projected model point, not only those outside: a pose whose projection is
         # almost all inside the silhouette is almost free of this term.
-        pad = max(len(model) * len(nodes) - r.size, 0)
+        pad = max(P * N - r.size, 0)
         return _Rows(np.concatenate([r * sw, np.zeros(pad)]),
-                     np.concatenate([np.concatenate(Js) * sw[:, None], np.zeros((pad, 6))]),
-                     np.concatenate([np.concatenate(ns), np.zeros(pad, np.int64)]))
+                     np.concatenate([J * sw[:, None], np.zeros((pad, 6))]),
+                     np.concatenate([no, np.zeros(pad, np.int64)]))
 
     def _pose_rows(self, poses: np.ndarray, anchors: np.ndarray) -> _Rows:
         """E_pose: ||log(T̄_i^-1 T_i)||² with the translation and rotation parts divided by their scales."""
@@ -398,29 +399,28 @@ class PoseGraph:
     def _accumulate(H: np.ndarray, g: np.ndarray, rows: _Rows, lam: float) -> float:
         """Add λ J^T J and λ J^T r of (already robust-weighted) rows into H (6N,6N), g (6N); return λ Σ r².
 
-        Rows come in runs of one node (pair): each run adds its 6x6 (12x12 for a pair) block with one product."""
+        Rows come in runs of one node (pair): each run's [J | r]^T [J | r] gives its 6x6 (12x12) block and
+        gradient in one product; the blocks are then scattered into H together."""
         N = H.shape[0] // 6
-        key = rows.a * N + (rows.b if rows.b is not None else rows.a)
+        pair = rows.b is not None
+        b_rows = rows.b if pair else rows.a
+        key = rows.a * N + b_rows
         starts = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
-        ends = np.r_[starts[1:], key.size]
-        J = rows.Ja if rows.b is None else np.concatenate([rows.Ja, rows.Jb], axis=1)
-        Jr = J * rows.r[:, None]
-        for s0, s1 in zip(starts, ends):
-            A = J[s0:s1]
-            block = lam * (A.T @ A)
-            grad = lam * Jr[s0:s1].sum(axis=0)
-            a = 6 * int(rows.a[s0])
-            if rows.b is None:
-                H[a:a + 6, a:a + 6] += block
-                g[a:a + 6] += grad
-            else:
-                b = 6 * int(rows.b[s0])
-                H[a:a + 6, a:a + 6] += block[:6, :6]
-                H[a:a + 6, b:b + 6] += block[:6, 6:]
-                H[b:b + 6, a:a + 6] += block[6:, :6]
-                H[b:b + 6, b:b + 6] += block[6:, 6:]
-                g[a:a + 6] += grad[:6]
-                g[b:b + 6] += grad[6:]
+        bounds = np.r_[starts, key.size]
+        Jr = np.concatenate([rows.Ja, rows.Jb, rows.r[:, None]] if pair else [rows.Ja, rows.r[:, None]], axis=1)
+        G = lam * np.stack([Jr[s0:s1].T @ Jr[s0:s1] for s0, s1 in zip(bounds[:-1], bounds[1:])])
+        a, b = rows.a[starts], b_rows[starts]
+        Hb = np.zeros((N, N, 6, 6))  # Hb[i, j] = H[6i:6i+6, 6j:6j+6]
+        gb = np.zeros((N, 6))
+        np.add.at(Hb, (a, a), G[:, :6, :6])
+        np.add.at(gb, a, G[:, :6, -1])
+        if pair:
+            np.add.at(Hb, (a, b), G[:, :6, 6:12])
+            np.add.at(Hb, (b, a), G[:, 6:12, :6])
+            np.add.at(Hb, (b, b), G[:, 6:12, 6:12])
+            np.add.at(gb, b, G[:, 6:12, -1])
+        H += Hb.transpose(0, 2, 1, 3).reshape(6 * N, 6 * N)
+        g += gb.ravel()
         return float(lam * np.dot(rows.r, rows.r))
 
     def _solve(self, H: np.ndarray, g: np.ndarray) -> np.ndarray | None:
@@ -443,7 +443,8 @@ class PoseGraph:
     def _diagnose(self, poses: np.ndarray, atlas: _Atlas, geo: dict[str, np.ndarray], sampled: list[np.ndarray],
                   field: ObjectField | None, N: int, iterations: int, cost: float) -> GraphSolution:
         """How well the current frame (node 0) fits at the solution: its point-to-plane residual against the
-        memory frames, the share of its points some memory frame confirms, and its agreement with the field."""
+        memory frames, the share of its points some memory frame confirms, and its agreement with the field.
+        `geo`: the E_geo pairs from node 0 only."""
         geo_rms, support = float("nan"), 0.0
         n0 = len(sampled[0])
         _, raw, ok = self._geo_rows(poses, atlas, geo)
@@ -451,11 +452,10 @@ class PoseGraph:
             tol = self.cfg.geo_scale_mm * 1e-3
             confirmed = np.zeros(n0, bool)
             residuals = []
-            for a, _, s0, s1 in geo["segments"]:
-                if a == 0:
-                    seg_ok = ok[s0:s1]
-                    confirmed |= seg_ok & (np.abs(raw[s0:s1]) < 2 * tol)
-                    residuals.append(raw[s0:s1][seg_ok])
+            for _, _, s0, s1 in geo["segments"]:
+                seg_ok = ok[s0:s1]
+                confirmed |= seg_ok & (np.abs(raw[s0:s1]) < 2 * tol)
+                residuals.append(raw[s0:s1][seg_ok])
             support = float(confirmed.mean())
             r = np.concatenate(residuals) if residuals else np.zeros(0)
             if r.size:

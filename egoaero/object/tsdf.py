@@ -401,8 +401,8 @@ class TSDFVolume:
         f = g - i0
         base = (i0[:, 0] * n[1] + i0[:, 1]) * n[2] + i0[:, 2]
         idx = base[:, None] + self._corner_offsets
-        t = self._tsdf.reshape(-1)[idx].astype(float)
-        known = inside & np.all(self._weight.reshape(-1)[idx] > 0, axis=1)
+        t = self._tsdf.reshape(-1).take(idx).astype(float)
+        known = inside & (self._weight.reshape(-1).take(idx).min(axis=1) > 0)  # weights are >= 0
         fx, fy, fz = f[:, 0], f[:, 1], f[:, 2]
         gx, gy, gz = 1.0 - fx, 1.0 - fy, 1.0 - fz
         # Corner order (dx, dy, dz) = 000, 001, 010, 011, 100, 101, 110, 111.

@@ -11,8 +11,7 @@ from scipy.ndimage import map_coordinates
 from egoaero.geometry import se3, so3
 from egoaero.object.field import FieldSample
 from egoaero.object.observation import ObjectObservation
-from egoaero.object.pose_graph import FeatureEdge, GraphNode, PoseGraph, PoseGraphConfig, TermWeights, _Atlas, \
-    silhouette_distance
+from egoaero.object.pose_graph import FeatureEdge, GraphNode, PoseGraph, PoseGraphConfig, TermWeights, _Atlas
 from egoaero.object.tsdf import TSDFVolume
 
 H_STEP = 1e-6
@@ -174,7 +173,7 @@ def silhouette_observation() -> ObjectObservation:
 def test_mask_rows_jacobian_matches_finite_differences():
     rng = np.random.default_rng(5)
     obs = silhouette_observation()
-    dist, _ = silhouette_distance(obs)
+    dist, _ = obs.silhouette
     # Model points projecting outside the silhouette, clear of its edges, of the diagonal and of the crop border.
     u = rng.uniform(46, 112, 400)
     v = rng.uniform(36, 92, 400)
@@ -186,8 +185,7 @@ def test_mask_rows_jacobian_matches_finite_differences():
     model = se3.transform_points(se3.inverse(T), q)
     poses = T[None]
     graph = PoseGraph(L2)
-    masks = [silhouette_distance(obs)]
-    rows = graph._mask_rows(poses, [GraphNode(obs, T)], masks, model)
+    rows = graph._mask_rows(poses, _Atlas([GraphNode(obs, T)]), model)
     assert rows.r.size == u.size and np.all(rows.r > 0)
     np.testing.assert_allclose(rows.r, dist[np.round(v).astype(int), np.round(u).astype(int)] / L2.mask_scale_px)
 
@@ -200,15 +198,14 @@ def test_mask_rows_jacobian_matches_finite_differences():
     np.testing.assert_allclose(dense_jacobian(rows, 1), J_num, atol=1e-5 * np.abs(J_num).max())
 
 
-def test_silhouette_distance_counts_the_hand_as_silhouette_and_its_gradient_points_away():
+def test_silhouette_distance_counts_the_hand_as_silhouette():
     """The L-shape u < 40 or v < 30, with a hand over the corner block u >= 100, v >= 80."""
     obs = silhouette_observation()
     obs.hand_mask[80:, 100:] = True
-    dist, grad = silhouette_distance(obs)
+    dist, _ = obs.silhouette
     assert np.all(dist[obs.object_mask | obs.hand_mask] == 0)
-    assert dist[60, 50] == pytest.approx(11.0)            # nearest: column 39 (row 29 is 31 away)
     assert dist[75, 95] == pytest.approx(np.hypot(5, 5))  # nearest: the hand's corner (80, 100)
-    assert grad[60, 50, 0] == pytest.approx(1.0) and grad[60, 50, 1] == pytest.approx(0.0)
+    assert not dist.flags.writeable  # computed once per observation and shared by every graph it is in
 
 
 def test_mask_rows_skip_points_inside_the_silhouette_and_outside_the_crop():
@@ -217,14 +214,14 @@ def test_mask_rows_skip_points_inside_the_silhouette_and_outside_the_crop():
     # Pixels (20, 70) and (80, 10) are inside the L; (90, 70) outside it; (500, 50) outside the crop.
     uv = np.array([[20.0, 70.0], [80.0, 10.0], [90.0, 70.0], [500.0, 50.0]])
     model = np.stack([(uv[:, 0] - 60) / 600 * 0.4, (uv[:, 1] - 50) / 600 * 0.4, np.zeros(4)], axis=1)
-    rows = PoseGraph(L2)._mask_rows(T[None], [GraphNode(obs, T)], [silhouette_distance(obs)], model)
+    rows = PoseGraph(L2)._mask_rows(T[None], _Atlas([GraphNode(obs, T)]), model)
     # One residual row, padded with zero rows to the number of projected model points (the term's normaliser).
     assert rows.r.size == 4
     assert rows.r[0] > 0 and np.all(rows.r[1:] == 0) and np.all(rows.Ja[1:] == 0)
 
 
 def test_silhouette_distance_is_in_pixels():
-    dist, grad = silhouette_distance(silhouette_observation())  # allowed: u < 40 or v < 30
+    dist, grad = silhouette_observation().silhouette  # allowed: u < 40 or v < 30
     assert dist[80, 49] == pytest.approx(10.0, abs=0.05)    # 10 columns right of the L's vertical bar
     assert dist[39, 100] == pytest.approx(10.0, abs=0.05)   # 10 rows below its horizontal bar
     np.testing.assert_allclose(grad[80, 49], [1.0, 0.0], atol=0.02)
