@@ -20,13 +20,6 @@ def assemble_config(params: dict[str, Any]) -> AssembleConfig:
     return build_section(AssembleConfig, params, "assemble")
 
 
-def _need(ctx: StageContext, relative: str, stage: str) -> np.ndarray:
-    path = ctx.run.root / relative
-    if not path.is_file():
-        raise SequenceError(path, f"missing: assemble needs the {stage} stage's output (run it first)")
-    return np.load(path)
-
-
 def _plane(ctx: StageContext) -> Plane | None:
     path = ctx.run.root / outputs.TABLE_PLANE
     if not path.is_file():
@@ -38,16 +31,16 @@ def _plane(ctx: StageContext) -> Plane | None:
 def _assemble(ctx: StageContext) -> dict[str, Any]:
     cfg = assemble_config(ctx.params)
     seq = Sequence.open(ctx.sequence)
-    hand_vertices = _need(ctx, outputs.HAND_VERTICES, "hand")
-    hand_joints = _need(ctx, outputs.HAND_JOINTS_AFTER, "hand")
-    hand_valid = _need(ctx, outputs.HAND_VALID, "hand").astype(bool)
-    hand_interpolated = _need(ctx, outputs.HAND_INTERPOLATED, "hand").astype(bool)
+    hand_vertices = np.load(ctx.need(outputs.HAND_VERTICES))
+    hand_joints = np.load(ctx.need(outputs.HAND_JOINTS_AFTER))
+    hand_valid = np.load(ctx.need(outputs.HAND_VALID)).astype(bool)
+    hand_interpolated = np.load(ctx.need(outputs.HAND_INTERPOLATED)).astype(bool)
     with np.load(ctx.run.root / outputs.HAND_MESH) as mesh:
         faces, label, finger, chain = (mesh[k] for k in ("faces", "label", "finger", "chain_weight"))
         hand_model = str(mesh["model"])
-    camera = _need(ctx, outputs.CAMERA_POSES, "ego_motion")
-    object_poses = _need(ctx, outputs.OBJECT_POSES, "track_object")
-    object_valid = _need(ctx, outputs.OBJECT_VALID, "track_object").astype(bool)
+    camera = np.load(ctx.need(outputs.CAMERA_POSES))
+    object_poses = np.load(ctx.need(outputs.OBJECT_POSES))
+    object_valid = np.load(ctx.need(outputs.OBJECT_VALID)).astype(bool)
     T = seq.num_frames
     for name, a in (("hand", hand_joints), ("camera", camera), ("object", object_poses)):
         if len(a) != T:
@@ -77,9 +70,6 @@ def _assemble(ctx: StageContext) -> dict[str, Any]:
 ASSEMBLE = Stage("assemble", _assemble)
 
 
-def load_assembled_demo(ctx: StageContext, stage: str) -> Demo:
+def load_assembled_demo(ctx: StageContext) -> Demo:
     """The assembled demo of the run, for the stages after assemble (a one-line error naming the file if absent)."""
-    src = ctx.run.root / outputs.DEMO
-    if not src.is_file():
-        raise SequenceError(src, f"missing: {stage} needs the assemble stage's demo (run it first)")
-    return read_demo(src, ctx.run.root / outputs.DEMO_HEADER)
+    return read_demo(ctx.need(outputs.DEMO), ctx.run.root / outputs.DEMO_HEADER)

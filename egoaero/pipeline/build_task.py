@@ -16,20 +16,13 @@ from typing import Any
 
 import numpy as np
 
-from egoaero.io import SequenceError, atomic_save_npz, atomic_write_json
+from egoaero.io import atomic_save_npz, atomic_write_json
 from egoaero.io.demo import read_demo
 from egoaero.pipeline import outputs
 from egoaero.pipeline.retarget import robot_config
 from egoaero.pipeline.stage import Stage, StageContext
 from egoaero.robot.hand import robot_hand
 from egoaero.robot.task import TASK_FORMAT, frame_windows, task_reference
-
-
-def _require(ctx: StageContext, relative: str, what: str):
-    path = ctx.run.root / relative
-    if not path.exists():
-        raise SequenceError(path, f"missing: build_task needs {what} (run that stage first)")
-    return path
 
 
 def _unusable(ctx: StageContext, frames: int, why: str) -> dict[str, Any]:
@@ -42,13 +35,13 @@ def _unusable(ctx: StageContext, frames: int, why: str) -> dict[str, Any]:
 
 def _build_task(ctx: StageContext) -> dict[str, Any]:
     cfg = robot_config(ctx.params)
-    demo = read_demo(_require(ctx, outputs.CONTACT_DEMO, "the contact_opt demo"),
+    demo = read_demo(ctx.need(outputs.CONTACT_DEMO),
                      ctx.run.root / outputs.CONTACT_DEMO_HEADER)
     frames = int(len(demo.hand_joints))
-    header = json.loads(_require(ctx, outputs.RETARGET_HEADER, "the retarget header").read_text())
+    header = json.loads(ctx.need(outputs.RETARGET_HEADER).read_text())
     if not header.get("usable", True):
         return _unusable(ctx, frames, f"retarget: {header.get('reason')}")
-    stats = json.loads(_require(ctx, outputs.OBJECT_MESH_STATS, "the mesh stats").read_text())
+    stats = json.loads(ctx.need(outputs.OBJECT_MESH_STATS).read_text())
     mesh = ctx.run.root / outputs.OBJECT_MESH
     collision = ctx.run.root / outputs.OBJECT_COLLISION_DIR
     parts = sorted(collision.glob("part_*.obj")) if collision.is_dir() else []
@@ -57,8 +50,8 @@ def _build_task(ctx: StageContext) -> dict[str, Any]:
                                       f"({stats.get('reason', 'see its mesh_stats.json')})")
     if not demo.object_valid.any():
         return _unusable(ctx, frames, "the demo has no frame with an object pose")
-    report = np.load(_require(ctx, outputs.CONTACT_REPORT, "the contact report"))
-    ref = np.load(_require(ctx, outputs.RETARGET_REFERENCE, "the retarget reference"))
+    report = np.load(ctx.need(outputs.CONTACT_REPORT))
+    ref = np.load(ctx.need(outputs.RETARGET_REFERENCE))
     spec = robot_hand(header["robot_hand"])
 
     reference = task_reference(demo.hand_joints, demo.hand_valid, demo.object_poses, demo.object_valid,
@@ -101,9 +94,7 @@ def _build_task(ctx: StageContext) -> dict[str, Any]:
 BUILD_TASK = Stage("build_task", _build_task)
 
 
-def task_directory(ctx: StageContext, stage: str) -> tuple[Path, dict[str, Any]]:
+def task_directory(ctx: StageContext) -> tuple[Path, dict[str, Any]]:
     """build_task's task directory and its header; a missing task is one SequenceError naming it."""
-    task_dir = ctx.run.root / outputs.TASK_DIR
-    if not (task_dir / "task.json").is_file():
-        raise SequenceError(task_dir / "task.json", f"missing: {stage} needs the build_task stage's task (run it first)")
-    return task_dir, json.loads((task_dir / "task.json").read_text())
+    header = ctx.need(outputs.TASK_HEADER)
+    return ctx.run.root / outputs.TASK_DIR, json.loads(header.read_text())

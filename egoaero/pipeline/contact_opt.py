@@ -61,7 +61,7 @@ def _why_not(ctx: StageContext, demo: Demo, regions: ContactRegions) -> str | No
 
 def _contact_opt(ctx: StageContext) -> dict[str, Any]:
     cfg = contact_config(ctx.params)
-    demo = load_assembled_demo(ctx, "contact_opt")
+    demo = load_assembled_demo(ctx)
     regions = ContactRegions.from_labels(demo.hand_label, demo.hand_finger, demo.hand_chain_weight)
     why = _why_not(ctx, demo, regions)
     record: dict[str, Any] = {"frames": len(demo.hand_joints), "enabled": cfg.enabled}

@@ -34,7 +34,7 @@ def _evaluate(ctx: StageContext) -> dict[str, Any]:
     tau = ctx.params["score"]["policy"]
     thresholds = SuccessThresholds(rot_deg=float(tau["rot_deg"]), trans_cm=float(tau["trans_cm"]),
                                    joint_cm=float(tau["joint_cm"]), fingertip_cm=float(tau["fingertip_cm"]))
-    task_dir, head = task_directory(ctx, "evaluate")
+    task_dir, head = task_directory(ctx)
     if head.get("usable") is False:
         # Nothing to simulate: the policy block says so (no errors, no SR) and why.
         why = f"build_task: {head.get('reason')}"

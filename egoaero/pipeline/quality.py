@@ -46,7 +46,7 @@ def _evidence(ctx: StageContext) -> TrackEvidence:
 
 def _quality(ctx: StageContext) -> dict[str, Any]:
     cfg = quality_config(ctx.params)
-    demo = load_assembled_demo(ctx, "quality")
+    demo = load_assembled_demo(ctx)
     mesh_rel = demo.header.get("object_mesh")
     if not mesh_rel or not (ctx.run.root / mesh_rel).is_file():
         # Not an input error: reconstruct_object ran and found nothing to mesh (the tracker kept no keyframe).

@@ -83,9 +83,7 @@ def _reconstruct_object(ctx: StageContext) -> dict[str, Any]:
     if cfg.method == "cad":
         return _write_meshes(ctx, cfg, _oracle_mesh(ctx, cfg), None, None, {"keyframes": 0}, {})
     observation = tracker_config(ctx.params).observation
-    path = ctx.run.root / outputs.OBJECT_KEYFRAMES
-    if not path.is_file():
-        raise SequenceError(path, "reconstruct_object needs track_object's keyframes (run track_object first)")
+    path = ctx.need(outputs.OBJECT_KEYFRAMES)
     with np.load(path) as kf:
         frames, poses = kf["frames"], kf["poses"]
     if len(frames) == 0:

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from egoaero.config import build_section
-from egoaero.io import SequenceError, atomic_save_npz, atomic_write_json
+from egoaero.io import atomic_save_npz, atomic_write_json
 from egoaero.io.demo import read_demo
 from egoaero.pipeline import outputs
 from egoaero.pipeline.stage import Stage, StageContext
@@ -31,10 +31,7 @@ def robot_config(params: dict[str, Any]) -> RobotConfig:
 
 def _retarget(ctx: StageContext) -> dict[str, Any]:
     cfg = robot_config(ctx.params)
-    src = ctx.run.root / outputs.CONTACT_DEMO
-    if not src.is_file():
-        raise SequenceError(src, "missing: retarget needs the contact_opt stage's demo (run it first)")
-    demo = read_demo(src, ctx.run.root / outputs.CONTACT_DEMO_HEADER)
+    demo = read_demo(ctx.need(outputs.CONTACT_DEMO), ctx.run.root / outputs.CONTACT_DEMO_HEADER)
     side = str(demo.header.get("hand", "right"))
     spec = robot_hand(f"inspire_{side}" if cfg.hand == "auto" else cfg.hand)
     if not demo.hand_valid.any():

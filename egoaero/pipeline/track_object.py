@@ -69,9 +69,7 @@ def _require_masks(seq: Sequence) -> None:
 
 def _camera_poses(ctx: StageContext, seq: Sequence) -> np.ndarray:
     """(T,4,4) camera-to-world poses of stage ego_motion, checked against the sequence."""
-    path = ctx.run.root / outputs.CAMERA_POSES
-    if not path.is_file():
-        raise SequenceError(path, "missing: run stage ego_motion first, or set tracker.ego_motion=false")
+    path = ctx.need(outputs.CAMERA_POSES, instead="or set tracker.ego_motion=false")
     camera = np.load(path)
     if camera.shape != (seq.num_frames, 4, 4):
         raise SequenceError(path, f"expected ({seq.num_frames}, 4, 4) camera-to-world poses, got {camera.shape}")

@@ -18,7 +18,7 @@ from dataclasses import asdict
 from typing import Any
 
 from egoaero.config import build_section
-from egoaero.io import SequenceError, atomic_write_json
+from egoaero.io import atomic_write_json
 from egoaero.pipeline import outputs
 from egoaero.pipeline.build_task import task_directory
 from egoaero.pipeline.retarget import robot_config
@@ -38,16 +38,13 @@ def _train(stage: str, ctx: StageContext) -> dict[str, Any]:
     if cfg.kind not in kinds:
         print(f"{name}: policy.kind={cfg.kind} needs no {stage} policy; nothing trained")
         return {"trained": False, "skipped": f"policy.kind={cfg.kind}"}
-    task_dir, head = task_directory(ctx, name)
+    task_dir, head = task_directory(ctx)
     if head.get("usable") is False:
         print(f"{name}: build_task: {head.get('reason')}; nothing trained")
         return {"trained": False, "skipped": f"build_task: {head.get('reason')}"}
     tracking = None
     if stage == "residual":
-        tracking = ctx.run.root / outputs.TRACKING_POLICY
-        if not tracking.is_file():
-            raise SequenceError(tracking, "missing: train_residual builds on the train_tracking stage's policy "
-                                          "(run it first)")
+        tracking = ctx.need(outputs.TRACKING_POLICY)
     from egoaero.policy.train import train_policy  # mani-skill: imported only where a simulation runs
 
     c = cfg.ppo

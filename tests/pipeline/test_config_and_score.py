@@ -124,7 +124,8 @@ def test_track_object_needs_the_camera_poses_of_ego_motion_unless_told_not_to(ti
     for t in range(6):  # empty object masks: the object is never seen
         cv2.imwrite(str(seq / "masks" / "object" / f"{t:06d}.png"), np.zeros((48, 64), np.uint8))
     run = tmp_path / "run"
-    with pytest.raises(SequenceError, match=r"ego_motion/camera_poses.npy.*run stage ego_motion first"):
+    with pytest.raises(SequenceError, match=r"ego_motion/camera_poses.npy: missing: track_object needs the ego_motion "
+                                            r"stage's output \(run it first, or set tracker.ego_motion=false\)"):
         run_stage("track_object", seq, run, compose())
     (run / outputs.CAMERA_POSES).parent.mkdir(parents=True)
     np.save(run / outputs.CAMERA_POSES, np.tile(np.eye(4), (5, 1, 1)))
@@ -149,3 +150,19 @@ def test_the_with_cad_oracle_takes_gt_poses_and_mesh_and_refuses_a_tracker_frame
     assert stats["method"] == "cad" and stats["convex_parts"] >= 1
     with pytest.raises(ConfigError, match="tracker.method=gt"):
         run_stage("reconstruct_object", seq, run, compose(["recon.method=cad"]))
+
+
+@pytest.mark.parametrize("stage, needed", [("assemble", outputs.HAND_VERTICES), ("retarget", outputs.CONTACT_DEMO),
+                                           ("build_task", outputs.CONTACT_DEMO), ("evaluate", outputs.TASK_HEADER),
+                                           ("reconstruct_object", outputs.OBJECT_KEYFRAMES)])
+def test_a_stage_without_its_input_names_the_file_and_the_stage_to_run(tiny, tmp_path, stage, needed):
+    from egoaero.io import SequenceError
+    from egoaero.pipeline import run_stage
+
+    seq, *_ = tiny
+    producer = needed.split("/")[0]
+    with pytest.raises(SequenceError) as err:
+        run_stage(stage, seq, tmp_path / "run", compose())
+    assert str(err.value) == (f"{tmp_path / 'run' / needed}: missing: {stage} needs the {producer} stage's output "
+                              "(run it first)")
+    assert not (tmp_path / "run" / stage).exists()  # nothing partial written
