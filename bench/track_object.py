@@ -11,6 +11,9 @@ peak RSS is that of the stage alone. Sequences are generated once into --data an
 
     python bench/track_object.py --data /tmp/bench_track            # the default set: 8 objects x 3 motions
     python bench/track_object.py --methods memory_pool --sequences mug:pick_place ball:push --frames 60
+
+Judge a change on a seed set it was not developed on as well (e.g. --seed 300). Seeds 100-107 and 200-207 gave
+hard ADD-S AUC 96.4 / 95.8, while fresh seeds 300-307 gave 84.5 with the same code (2026-12-17).
 """
 
 from __future__ import annotations
