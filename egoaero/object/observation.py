@@ -89,10 +89,7 @@ class ObjectObservation:
     def _flat64(self) -> tuple[np.ndarray, ...]:
         points = self.points.reshape(-1, 3).astype(float)
         normals = self.normals.reshape(-1, 3).astype(float)
-        out = (points, normals, points[self.sample], normals[self.sample])
-        for a in out:
-            a.flags.writeable = False
-        return out
+        return _read_only(points, normals, points[self.sample], normals[self.sample])
 
     @cached_property
     def silhouette(self) -> tuple[np.ndarray, np.ndarray]:
@@ -101,10 +98,7 @@ class ObjectObservation:
         read-only."""
         dist = distance_to_mask(self.object_mask | self.hand_mask)
         gv, gu = np.gradient(dist)
-        out = (dist, np.stack([gu, gv], axis=-1).astype(np.float32))
-        for a in out:
-            a.flags.writeable = False
-        return out
+        return _read_only(dist, np.stack([gu, gv], axis=-1).astype(np.float32))
 
     def centroid(self) -> np.ndarray:
         """(3,) mean of the valid object points, camera frame, metres."""
@@ -116,6 +110,13 @@ class ObjectObservation:
                self.sample)
         derived = [a for name in ("_flat64", "silhouette") for a in self.__dict__.get(name, ())]
         return sum(a.nbytes for a in (*own, *derived))
+
+
+def _read_only(*arrays: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The arrays, marked read-only: cached on an observation, they are shared by every caller."""
+    for a in arrays:
+        a.flags.writeable = False
+    return arrays
 
 
 def _disk(radius: int) -> np.ndarray:
