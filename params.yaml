@@ -224,6 +224,7 @@ tracker:
     max_residual_mm: 6.0
     reloc_min_inliers: 12
     reloc_min_inlier_ratio: 0.85
+    reloc_min_surface: 0.15
     reloc_after_frames: 3
     reloc_turns_deg:
     - 45.0

@@ -74,6 +74,7 @@ gates:
   max_residual_mm: 6.0
   reloc_min_inliers: 12
   reloc_min_inlier_ratio: 0.85    # a re-acquisition needs more of its points on the model than tracking
+  reloc_min_surface: 0.15         # ... and this share of the keyframes' median visible surface (m²): not a sliver
   reloc_after_frames: 3
   reloc_turns_deg: [45.0, 90.0, 135.0, 180.0]  # re-localisation without features or hand: turns about
   reloc_hypotheses: 2                          # each camera axis, the best 2 (by the field) optimised

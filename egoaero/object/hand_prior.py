@@ -47,10 +47,14 @@ class HandMotionPrior:
         self.valid = np.asarray(valid, bool) & np.isfinite(self.palm).all(axis=(1, 2))
         self.cfg = cfg
 
+    def has(self, frame: int) -> bool:
+        """Does the track have the hand at `frame`?"""
+        return 0 <= frame < len(self.valid) and bool(self.valid[frame])
+
     def motion(self, a: int, b: int) -> np.ndarray | None:
         """(4,4) rigid motion of the palm from frame a to frame b, camera frame (p_b = M p_a); None if either
         frame has no hand."""
-        if not (0 <= a < len(self.valid) and 0 <= b < len(self.valid) and self.valid[a] and self.valid[b]):
+        if not (self.has(a) and self.has(b)):
             return None
         R, t = kabsch(self.palm[a], self.palm[b])
         return se3.make_pose(R, t)
@@ -67,7 +71,7 @@ class HandMotionPrior:
         or textureless object is what its own observations cannot tell, and where the hand is needed most."""
         cfg = self.cfg
         # The estimator misses the hand in short runs: judge by the recent frames that have it.
-        recent = [(f, T) for f, T in history[-cfg.window:] if 0 <= f < len(self.valid) and self.valid[f]]
+        recent = [(f, T) for f, T in history[-cfg.window:] if self.has(f)]
         if len(recent) < 2:
             return False
         (a, Ta), (b, Tb) = recent[0], recent[-1]

@@ -89,6 +89,11 @@ class MemoryPool:
         """(P,3) viewing directions of the keyframes, object frame."""
         return np.stack([k.view for k in self.keyframes]) if self.keyframes else np.zeros((0, 3))
 
+    def median_surface_area(self) -> float:
+        """Median visible surface of the keyframes' observations, m² (0 for an empty pool): how much of the
+        object a good view shows."""
+        return float(np.median([k.obs.surface_area for k in self.keyframes])) if self.keyframes else 0.0
+
     def min_view_angle_deg(self, pose: np.ndarray) -> float:
         """Smallest angle between this pose's viewing direction and every keyframe's (inf for an empty pool)."""
         if not self.keyframes:

@@ -100,6 +100,16 @@ class ObjectObservation:
         gv, gu = np.gradient(dist)
         return _read_only(dist, np.stack([gu, gv], axis=-1).astype(np.float32))
 
+    @cached_property
+    def surface_area(self) -> float:
+        """Visible object surface, m²: the object pixels (hand removed) at the valid pixels' median depth, each
+        z²/(fx·fy) (fronto-parallel). Unlike `area` it does not shrink with distance, so views of one object at any
+        depth compare; unlike the valid pixels it keeps a thin object's border, which the erosion removes."""
+        if not self.valid.any():
+            return 0.0
+        z = float(np.median(self.depth[self.valid]))
+        return self.area * z * z / float(self.K[0, 0] * self.K[1, 1])
+
     def centroid(self) -> np.ndarray:
         """(3,) mean of the valid object points, camera frame, metres."""
         return self.points[self.valid].astype(float).mean(axis=0)

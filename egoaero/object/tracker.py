@@ -60,6 +60,8 @@ class GateConfig:
     reloc_min_inlier_ratio: float = 0.85  # ... and the share of its points on the model (min_inlier_ratio is for
                                    # tracking, where the jump gate also checks the pose): a wrong re-acquisition
                                    # would be trusted by every frame after it
+    reloc_min_surface: float = 0.15  # a re-localisation needs this share of the memory frames' median visible
+                                   # surface (m², not pixels): a sliver at an occluder's edge fits many wrong poses
     reloc_after_frames: int = 3    # frames without a pose after which the motion prior is dropped
     reloc_turns_deg: tuple[float, ...] = (45.0, 90.0, 135.0, 180.0)  # turns tried about each camera axis when
                                    # re-localising with neither features nor hand
@@ -293,6 +295,8 @@ class MemoryPoolTracker:
         predicted = self.motion.predict(obs.index)
         # After more than a short loss the object may be anywhere: match against the whole pool, trust no prior.
         relocalizing = gap > gates.reloc_after_frames
+        if relocalizing and obs.surface_area < gates.reloc_min_surface * self.pool.median_surface_area():
+            return FrameResult(None, TrackStatus.REJECTED, reason="little_visible")
         with self._timed("coarse"):
             coarse, references = self._coarse(obs, feats, None if relocalizing else predicted, relocalizing)
         carried = self._hand_prediction(obs.index)
@@ -588,37 +592,64 @@ def make_tracker(cfg: TrackerConfig, hand: HandMotionPrior | None = None,
 
 
 def fill_gaps(results: list[FrameResult], max_gap: int, hand: HandMotionPrior | None = None,
-              camera_poses: np.ndarray | None = None, carried_deg: float = 15.0, carried_mm: float = 30.0
-              ) -> list[FrameResult]:
+              camera_poses: np.ndarray | None = None, carried_deg: float = 15.0, carried_mm: float = 30.0,
+              anchor_search: int = 3) -> list[FrameResult]:
     """Offline: frames without a pose between two observed frames at most `max_gap` apart get an interpolated
-    pose, with status INTERPOLATED (so nothing downstream mistakes them for observations). When the palm's motion
-    carries the pose at one end to the other end within (carried_deg, carried_mm), the object rode in the hand:
-    the gap follows the palm (forward from one end, backward from the other, blended); otherwise the SE(3)
-    interpolation of the two poses in the world frame of the (T,4,4) camera-to-world `camera_poses` (the camera
-    frame without them). Frames before the first or after the last observed frame stay without a pose.
+    pose, with status INTERPOLATED (so nothing downstream mistakes them for observations).
+
+    When the palm's motion carries the pose at one end of the gap to the other end within (carried_deg,
+    carried_mm), the object rode in the hand: the gap follows the palm (forward from one end, backward from the
+    other, blended). The estimator often misses the hand right where the object reappears from behind an
+    occluder, so an end without a hand estimate is replaced by the nearest observed frame with one (at most
+    `anchor_search` observed frames away). Gap frames without a hand estimate are interpolated between their
+    palm-followed neighbours. Otherwise: the SE(3) interpolation of the two end poses in the world frame of the
+    (T,4,4) camera-to-world `camera_poses` (the camera frame without them). Frames before the first or after the
+    last observed frame stay without a pose.
     """
     out = list(results)
     head = _Head(camera_poses)
     observed = [t for t, r in enumerate(results) if r.status.observed]
-    for a, b in zip(observed[:-1], observed[1:]):
+    for i, (a, b) in enumerate(zip(observed[:-1], observed[1:])):
         if not 1 < b - a <= max_gap + 1:
             continue
         Ta, Tb = results[a].pose, results[b].pose
         assert Ta is not None and Tb is not None
-        follow = False
+        poses = {t: se3.interpolate(head.moved(Ta, a, t), head.moved(Tb, b, t), (t - a) / (b - a))
+                 for t in range(a + 1, b)}
         if hand is not None:
-            end = hand.propagate(Ta, a, b)
-            if end is not None:
-                deg, mm = _jump(end, Tb)
-                follow = deg <= carried_deg and mm <= carried_mm
-        for t in range(a + 1, b):
-            s = (t - a) / (b - a)
-            pose = se3.interpolate(head.moved(Ta, a, t), head.moved(Tb, b, t), s)
-            if follow:
-                fwd, bwd = hand.propagate(Ta, a, t), hand.propagate(Tb, b, t)  # type: ignore[union-attr]
-                if fwd is not None and bwd is not None:
-                    pose = se3.interpolate(fwd, bwd, s)
+            before = [f for f in reversed(observed[max(i - anchor_search, 0):i + 1]) if hand.has(f)]
+            after = [f for f in observed[i + 1:i + 2 + anchor_search] if hand.has(f)]
+            if before and after:
+                poses.update(_follow_palm(results, hand, before[0], after[0], a, b, carried_deg, carried_mm))
+        for t, pose in poses.items():
             r = results[t]
             out[t] = FrameResult(pose, TrackStatus.INTERPOLATED, r.residual_mm, r.inlier_ratio, 0.0, r.matches,
                                  r.reason)
     return out
+
+
+def _follow_palm(results: list[FrameResult], hand: HandMotionPrior, a: int, b: int, gap_start: int, gap_end: int,
+                 carried_deg: float, carried_mm: float) -> dict[int, np.ndarray]:
+    """The (4,4) poses of the gap frames strictly between gap_start and gap_end that follow the palm from the
+    observed anchor frames a <= gap_start and b >= gap_end, or {} when the palm does not carry a's pose to b's."""
+    Ta, Tb, T0, T1 = (results[f].pose for f in (a, b, gap_start, gap_end))
+    assert Ta is not None and Tb is not None and T0 is not None and T1 is not None
+    end = hand.propagate(Ta, a, b)
+    if end is None:
+        return {}
+    deg, mm = _jump(end, Tb)
+    if deg > carried_deg or mm > carried_mm:
+        return {}
+    known = {gap_start: T0, gap_end: T1}
+    for t in range(gap_start + 1, gap_end):
+        fwd, bwd = hand.propagate(Ta, a, t), hand.propagate(Tb, b, t)
+        if fwd is not None and bwd is not None:
+            known[t] = se3.interpolate(fwd, bwd, (t - a) / (b - a))
+    frames = sorted(known)
+    followed = {}
+    for lo, hi in zip(frames[:-1], frames[1:]):
+        for t in range(lo + 1, hi):  # no hand at t: between the neighbours the palm placed
+            followed[t] = se3.interpolate(known[lo], known[hi], (t - lo) / (hi - lo))
+        if hi != gap_end:
+            followed[hi] = known[hi]
+    return followed

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import motion_poses
+from conftest import HEIGHT, HandRect, motion_poses
 from test_coarse import textured_observation
 
 from egoaero.geometry import se3, so3
@@ -95,6 +95,28 @@ def test_empty_masks_are_lost_and_the_tracker_relocalizes_after_them(hidden, pos
     assert back <= 17 and results[back].status == TrackStatus.RELOCALIZED
     assert all(results[t].status == TrackStatus.REJECTED for t in range(15, back))
     assert all(results[t].status == TrackStatus.TRACKED for t in range(back + 1, N_FRAMES))
+    assert_accurate(results, poses, [t for t in range(N_FRAMES) if results[t].pose is not None], 1.5, 2.0)
+
+
+def test_a_sliver_of_the_object_is_not_enough_to_relocalize(poses):
+    """After the loss the object first shows as a strip at the occluder's edge, a few per cent of its surface: no
+    pose from that (reason little_visible); the tracker re-localises once enough of it is back in view."""
+    sliver = range(15, 18)
+    observations = []
+    for t, T in enumerate(poses):
+        obs = textured_observation(T, t, empty_mask=t in HIDDEN)
+        if t in sliver:
+            full = obs.offset[1] + np.flatnonzero(obs.object_mask.any(axis=0))
+            obs = textured_observation(T, t, hand=HandRect(0, HEIGHT, 0, int(full.max()) - 16))
+        observations.append(obs)
+    tracker = make_tracker(TrackerConfig())
+    results = track(tracker, observations)
+    for t in sliver:
+        share = observations[t].surface_area / tracker.pool.median_surface_area()
+        assert observations[t].valid.sum() >= TrackerConfig().gates.min_points and share < 0.1
+        assert results[t].status == TrackStatus.REJECTED and results[t].reason == "little_visible"
+    back = next(t for t in range(18, N_FRAMES) if results[t].pose is not None)
+    assert back <= 20 and results[back].status == TrackStatus.RELOCALIZED
     assert_accurate(results, poses, [t for t in range(N_FRAMES) if results[t].pose is not None], 1.5, 2.0)
 
 
@@ -251,12 +273,32 @@ def test_fill_gaps_follows_the_palm_of_a_carrying_hand():
     other = hand_riding_with(truth[::-1])
     for t in range(1, 6):
         np.testing.assert_allclose(fill_gaps(results, 30, hand=other)[t].pose, plain[t].pose, atol=1e-12)
-    # A frame without a hand estimate inside the gap falls back to the interpolation there.
+    # A frame without a hand estimate inside the gap is interpolated between its palm-followed neighbours.
     valid = np.ones(7, bool)
     valid[3] = False
     partial = fill_gaps(results, 30, hand=hand_riding_with(truth, valid))
-    np.testing.assert_allclose(partial[3].pose, plain[3].pose, atol=1e-12)
+    np.testing.assert_allclose(partial[3].pose, se3.interpolate(truth[2], truth[4], 0.5), atol=1e-12)
+    assert pose_errors(partial[3].pose, truth[3], truth[0], truth[0])[1] < 0.5 * plain_err
     assert pose_errors(partial[2].pose, truth[2], truth[0], truth[0])[1] < 1e-6
+
+
+def test_fill_gaps_follows_the_palm_from_the_nearest_frame_with_a_hand():
+    """The estimator misses the hand where the object reappears: the frame after the gap has no hand estimate,
+    so the palm is followed backward from the next observed frame that has one."""
+    truth = curved_motion(9)
+    results = [observed(truth[0])] + [lost() for _ in range(5)] + [observed(truth[t]) for t in (6, 7, 8)]
+    valid = np.ones(9, bool)
+    valid[6] = False
+    out = fill_gaps(results, 30, hand=hand_riding_with(truth, valid))
+    for t in range(1, 6):
+        rot, trans = pose_errors(out[t].pose, truth[t], truth[0], truth[0])
+        assert rot < 1e-6 and trans < 1e-6, f"frame {t}: {rot} deg, {trans} mm"
+    # Too far: no observed frame with a hand within anchor_search of the gap's end, plain interpolation.
+    valid[7:] = False
+    plain = fill_gaps(results, 30)
+    far = fill_gaps(results, 30, hand=hand_riding_with(truth, valid))
+    for t in range(1, 6):
+        np.testing.assert_allclose(far[t].pose, plain[t].pose, atol=1e-12)
 
 
 def test_fill_gaps_blends_the_palm_paths_from_both_ends():
