@@ -182,7 +182,7 @@ class _Candidate:
     solution: GraphSolution
     residual: float      # mm
     inliers: float       # share of the frame's points on the model
-    from_features: bool  # started from the coarse RANSAC pose
+    agreeing: int        # feature matches to memory frames that land on their keyframe's point at this pose
     motion: float        # deg + mm from the prior (palm-carried or last pose)
 
     def beats(self, other: _Candidate, tie: float, tie_residual: float) -> bool:
@@ -190,8 +190,8 @@ class _Candidate:
             return self.inliers > other.inliers
         if max(self.residual, other.residual) > tie_residual * min(self.residual, other.residual):
             return self.residual < other.residual
-        if self.from_features != other.from_features:
-            return self.from_features
+        if self.agreeing != other.agreeing:
+            return self.agreeing > other.agreeing
         return self.motion < other.motion
 
 
@@ -345,13 +345,14 @@ class MemoryPoolTracker:
                                  relocalizing and not (carried is not None and initial is carried))
             if reason:
                 continue
-            # Equally good fits: the one started from the feature consensus wins (evidence beats a prior), then
-            # the one nearest the prior: where the palm put the object, else the last rotation at the predicted
+            # Equally good fits: the one more feature matches agree with wins (evidence beats a prior; judged at
+            # each fit, not by where it started: a weak consensus of a few matches on a smooth surface is often
+            # 10-20 deg off, and refining it does not always recover), then the one nearest the prior: where the palm put the object, else the last rotation at the predicted
             # position. An extrapolated rotation would turn an unobservable spin into steady drift; a lifted
             # object's linear velocity is real, and the last position would make a symmetric one lag behind.
             ahead = last if predicted is None else predicted
             prior = carried if carried is not None else se3.make_pose(last[:3, :3], ahead[:3, 3])
-            candidate = _Candidate(memory, solution, residual, inliers, initial is coarse.pose,
+            candidate = _Candidate(memory, solution, residual, inliers, self._agreement(feats, pose, references)[0],
                                    sum(_jump(pose, prior)))
             if best is None or candidate.beats(best, gates.tie_inliers, gates.tie_residual):
                 best = candidate
@@ -447,18 +448,24 @@ class MemoryPoolTracker:
         x_ref, _ = owner.features.in_object_frame(owner.pose)
         return np.linalg.norm(x_cur - x_ref[idx[:, 1]], axis=1) < self.cfg.coarse.inlier_mm * 1e-3
 
-    def _memory_agrees(self, feats: FrameFeatures, pose: np.ndarray,
-                       references: list[tuple[Keyframe | None, np.ndarray]]) -> bool:
-        """The keyframe consistency check: do the frame's feature matches to memory keyframes (not to the previous
-        frame) land, at the (4,4) object-to-camera `pose`, within the RANSAC inlier distance of the keyframes'
-        canonical points? Needed: insert_min_feature_inliers of them, or half of them when there are fewer (a
-        textureless object has no features to agree or disagree)."""
+    def _agreement(self, feats: FrameFeatures, pose: np.ndarray,
+                   references: list[tuple[Keyframe | None, np.ndarray]]) -> tuple[int, int]:
+        """How many of the frame's feature matches to memory keyframes (not to the previous frame) land, at the
+        (4,4) object-to-camera `pose`, within the RANSAC inlier distance of the keyframes' canonical points; and
+        how many there are."""
         agree = total = 0
         for owner, idx in references:
             if owner is None or len(idx) == 0:
                 continue
             agree += int(self._agreeing(feats, pose, owner, idx).sum())
             total += len(idx)
+        return agree, total
+
+    def _memory_agrees(self, feats: FrameFeatures, pose: np.ndarray,
+                       references: list[tuple[Keyframe | None, np.ndarray]]) -> bool:
+        """The keyframe consistency check (`_agreement`): insert_min_feature_inliers agreeing matches, or half of
+        them when there are fewer (a textureless object has no features to agree or disagree)."""
+        agree, total = self._agreement(feats, pose, references)
         return agree >= min(self.cfg.gates.insert_min_feature_inliers, int(np.ceil(0.5 * total)))
 
     def _observed(self, frame: int, pose: np.ndarray) -> None:
