@@ -150,6 +150,10 @@ tracker:
   ego_motion: true
   fill_gaps: true
   max_gap: 30
+  gaps:
+    carried_deg: 15.0
+    carried_mm: 30.0
+    anchor_search: 3
   observation:
     margin_px: 24
     erode_px: 2

@@ -3,8 +3,12 @@
 method: memory_pool        # memory_pool | frame_to_frame | icp (the baselines it is measured against)
 memory_neighbours: 2       # E_geo also between each memory frame and its 2 nearest-view memory frames
 ego_motion: true           # the motion prior holds a still object still in the world (stage ego_motion's camera)
-fill_gaps: true            # offline: hidden stretches between tracked frames are interpolated, status INTERPOLATED
-max_gap: 30                # frames; longer gaps stay without a pose
+fill_gaps: true            # offline: poses for hidden stretches between tracked frames, status INTERPOLATED
+max_gap: 30                # frames: the longest gap plain interpolation fills; one the palm explains may be longer
+gaps:                      # a hidden stretch explained by the palm: carried, picked up or put down inside it
+  carried_deg: 15.0        # the explanation lands within this rotation and origin distance of the observed end
+  carried_mm: 30.0
+  anchor_search: 3         # observed frames searched past a gap's end for one with a hand estimate
 observation:
   margin_px: 24
   erode_px: 2

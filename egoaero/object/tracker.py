@@ -4,7 +4,7 @@ plus the two baselines it is measured against, all behind one `track(obs) -> Fra
     tracker = make_tracker(TrackerConfig(...))
     for obs in observations:
         result = tracker.track(obs)
-    results = fill_gaps(results, max_gap)     # offline: hidden stretches interpolated and flagged as such
+    results = gaps.fill_gaps(results, max_gap)  # offline: hidden stretches filled and flagged as such
 """
 
 from __future__ import annotations
@@ -18,9 +18,11 @@ import numpy as np
 
 from egoaero.geometry import se3, so3
 from egoaero.object.coarse import CoarseConfig, CoarseEstimate, FeatureMatcher, FrameFeatures, ransac_pose
+from egoaero.object.gaps import GapConfig
 from egoaero.object.hand_prior import HandMotionPrior, HandPriorConfig
 from egoaero.object.icp import IcpConfig, IcpTracker
 from egoaero.object.memory_pool import Keyframe, MemoryPool, MemoryPoolConfig, view_direction
+from egoaero.object.motion import HeadMotion, pose_jump
 from egoaero.object.observation import ObjectObservation, ObservationConfig, canonical_pose
 from egoaero.object.pose_graph import FeatureEdge, GraphNode, GraphSolution, PoseGraph, PoseGraphConfig
 from egoaero.object.result import FrameResult, TrackStatus
@@ -93,8 +95,9 @@ class TrackerConfig:
     hand_prior: HandPriorConfig = field(default_factory=HandPriorConfig)
     memory_neighbours: int = 2     # E_geo between each memory frame and its nearest-view memory frames (0: none)
     ego_motion: bool = True        # the motion prior in the world frame of stage ego_motion's camera poses
-    fill_gaps: bool = True
-    max_gap: int = 30
+    fill_gaps: bool = True         # offline: poses for hidden stretches (egoaero.object.gaps), status INTERPOLATED
+    max_gap: int = 30              # frames: the longest gap plain interpolation fills
+    gaps: GapConfig = field(default_factory=GapConfig)
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -105,38 +108,9 @@ class Tracker(Protocol):
     def track(self, obs: ObjectObservation) -> FrameResult: ...
 
 
-def _jump(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
-    """(degrees, millimetres) between two object-to-camera poses."""
-    return (float(np.degrees(so3.geodesic_distance(a[:3, :3], b[:3, :3]))),
-            float(1e3 * np.linalg.norm(a[:3, 3] - b[:3, 3])))
-
-
 def _shifted(pose: np.ndarray, mm: float) -> list[np.ndarray]:
     """The (4,4) pose translated by ±mm along each camera axis (6 poses)."""
     return [se3.make_pose(pose[:3, :3], pose[:3, 3] + d) for d in 1e-3 * mm * np.vstack([np.eye(3), -np.eye(3)])]
-
-
-class _Head:
-    """The head's motion between frames from stage ego_motion's (T,4,4) camera-to-world poses (None, or a frame
-    without a pose: a still head)."""
-
-    def __init__(self, camera_poses: np.ndarray | None = None) -> None:
-        self.camera_poses = camera_poses
-
-    def camera(self, frame: int) -> np.ndarray:
-        C = self.camera_poses
-        if C is None or frame >= len(C) or not np.isfinite(C[frame]).all():
-            return np.eye(4)
-        return C[frame]
-
-    def between(self, src: int, dst: int) -> np.ndarray:
-        """(4,4) camera at frame `src` -> camera at frame `dst`: C_dst^-1 C_src."""
-        return se3.inverse(self.camera(dst)) @ self.camera(src)
-
-    def moved(self, pose: np.ndarray, src: int, dst: int) -> np.ndarray:
-        """A (4,4) object-to-camera pose at frame `src` as seen from the camera at frame `dst`, the object still in
-        the world."""
-        return self.between(src, dst) @ pose
 
 
 class _MotionModel:
@@ -150,7 +124,7 @@ class _MotionModel:
     """
 
     def __init__(self, camera_poses: np.ndarray | None = None) -> None:
-        self.head = _Head(camera_poses)
+        self.head = HeadMotion(camera_poses)
         self.last: tuple[int, np.ndarray] | None = None  # (frame, object-to-camera pose)
         self.velocity: np.ndarray | None = None           # (4,4) world-frame motion per frame
 
@@ -326,11 +300,11 @@ class MemoryPoolTracker:
             # the dense terms decide, from the last pose (what they cannot observe, e.g. a ball's spin, then
             # stays put instead of drifting with an extrapolated velocity) and from the prediction when it moves.
             starts.append(last)
-            deg, mm = _jump(predicted, last)
+            deg, mm = pose_jump(predicted, last)
             if deg > gates.still_deg or mm > gates.still_mm:
                 starts.append(predicted)
         elif coarse.pose is not None and not relocalizing and predicted is not None and predicted is not carried:
-            deg, mm = _jump(coarse.pose, predicted)
+            deg, mm = pose_jump(coarse.pose, predicted)
             if deg > gates.recheck_deg or mm > gates.recheck_mm:
                 starts.append(predicted)
         best, reason = None, ""
@@ -353,7 +327,7 @@ class MemoryPoolTracker:
             ahead = last if predicted is None else predicted
             prior = carried if carried is not None else se3.make_pose(last[:3, :3], ahead[:3, 3])
             candidate = _Candidate(memory, solution, residual, inliers, self._agreement(feats, pose, references)[0],
-                                   sum(_jump(pose, prior)))
+                                   sum(pose_jump(pose, prior)))
             if best is None or candidate.beats(best, gates.tie_inliers, gates.tie_residual):
                 best = candidate
         if best is None:
@@ -547,7 +521,7 @@ class MemoryPoolTracker:
         """The pose-jump gate: at most jump_deg / jump_mm from the motion prediction per elapsed frame."""
         if predicted is None:
             return True
-        deg, mm = _jump(pose, predicted)
+        deg, mm = pose_jump(pose, predicted)
         return deg <= self.cfg.gates.jump_deg * gap and mm <= self.cfg.gates.jump_mm * gap
 
     def _check(self, pose: np.ndarray, predicted: np.ndarray | None, residual: float, inliers: float, gap: int,
@@ -596,67 +570,3 @@ def make_tracker(cfg: TrackerConfig, hand: HandMotionPrior | None = None,
     if cfg.method == "memory_pool":
         return MemoryPoolTracker(cfg, hand, camera_poses)
     return FrameToFrameTracker(cfg) if cfg.method == "frame_to_frame" else IcpBaseline(cfg)
-
-
-def fill_gaps(results: list[FrameResult], max_gap: int, hand: HandMotionPrior | None = None,
-              camera_poses: np.ndarray | None = None, carried_deg: float = 15.0, carried_mm: float = 30.0,
-              anchor_search: int = 3) -> list[FrameResult]:
-    """Offline: frames without a pose between two observed frames at most `max_gap` apart get an interpolated
-    pose, with status INTERPOLATED (so nothing downstream mistakes them for observations).
-
-    When the palm's motion carries the pose at one end of the gap to the other end within (carried_deg,
-    carried_mm), the object rode in the hand: the gap follows the palm (forward from one end, backward from the
-    other, blended). The estimator often misses the hand right where the object reappears from behind an
-    occluder, so an end without a hand estimate is replaced by the nearest observed frame with one (at most
-    `anchor_search` observed frames away). Gap frames without a hand estimate are interpolated between their
-    palm-followed neighbours. Otherwise: the SE(3) interpolation of the two end poses in the world frame of the
-    (T,4,4) camera-to-world `camera_poses` (the camera frame without them). Frames before the first or after the
-    last observed frame stay without a pose.
-    """
-    out = list(results)
-    head = _Head(camera_poses)
-    observed = [t for t, r in enumerate(results) if r.status.observed]
-    for i, (a, b) in enumerate(zip(observed[:-1], observed[1:])):
-        if not 1 < b - a <= max_gap + 1:
-            continue
-        Ta, Tb = results[a].pose, results[b].pose
-        assert Ta is not None and Tb is not None
-        poses = {t: se3.interpolate(head.moved(Ta, a, t), head.moved(Tb, b, t), (t - a) / (b - a))
-                 for t in range(a + 1, b)}
-        if hand is not None:
-            before = [f for f in reversed(observed[max(i - anchor_search, 0):i + 1]) if hand.has(f)]
-            after = [f for f in observed[i + 1:i + 2 + anchor_search] if hand.has(f)]
-            if before and after:
-                poses.update(_follow_palm(results, hand, before[0], after[0], a, b, carried_deg, carried_mm))
-        for t, pose in poses.items():
-            r = results[t]
-            out[t] = FrameResult(pose, TrackStatus.INTERPOLATED, r.residual_mm, r.inlier_ratio, 0.0, r.matches,
-                                 r.reason)
-    return out
-
-
-def _follow_palm(results: list[FrameResult], hand: HandMotionPrior, a: int, b: int, gap_start: int, gap_end: int,
-                 carried_deg: float, carried_mm: float) -> dict[int, np.ndarray]:
-    """The (4,4) poses of the gap frames strictly between gap_start and gap_end that follow the palm from the
-    observed anchor frames a <= gap_start and b >= gap_end, or {} when the palm does not carry a's pose to b's."""
-    Ta, Tb, T0, T1 = (results[f].pose for f in (a, b, gap_start, gap_end))
-    assert Ta is not None and Tb is not None and T0 is not None and T1 is not None
-    end = hand.propagate(Ta, a, b)
-    if end is None:
-        return {}
-    deg, mm = _jump(end, Tb)
-    if deg > carried_deg or mm > carried_mm:
-        return {}
-    known = {gap_start: T0, gap_end: T1}
-    for t in range(gap_start + 1, gap_end):
-        fwd, bwd = hand.propagate(Ta, a, t), hand.propagate(Tb, b, t)
-        if fwd is not None and bwd is not None:
-            known[t] = se3.interpolate(fwd, bwd, (t - a) / (b - a))
-    frames = sorted(known)
-    followed = {}
-    for lo, hi in zip(frames[:-1], frames[1:]):
-        for t in range(lo + 1, hi):  # no hand at t: between the neighbours the palm placed
-            followed[t] = se3.interpolate(known[lo], known[hi], (t - lo) / (hi - lo))
-        if hi != gap_end:
-            followed[hi] = known[hi]
-    return followed

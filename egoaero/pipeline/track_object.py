@@ -19,7 +19,8 @@ from egoaero.io import Sequence, SequenceError, atomic_save_npy, atomic_save_npz
 from egoaero.object.hand_prior import HandMotionPrior
 from egoaero.object.observation import observe
 from egoaero.object.result import REASONS, FrameResult, TrackStatus
-from egoaero.object.tracker import MemoryPoolTracker, TrackerConfig, fill_gaps, make_tracker
+from egoaero.object.gaps import fill_gaps
+from egoaero.object.tracker import MemoryPoolTracker, TrackerConfig, make_tracker
 from egoaero.pipeline import outputs
 from egoaero.pipeline.stage import Stage, StageContext
 
@@ -103,7 +104,7 @@ def track_sequence(seq: Sequence, cfg: TrackerConfig, progress: Callable[[int, i
         if progress is not None:
             progress(frame.index + 1, T)
     if cfg.fill_gaps:
-        results = fill_gaps(results, cfg.max_gap, hand, camera_poses)
+        results = fill_gaps(results, cfg.max_gap, hand, camera_poses, cfg.gaps)
     poses = np.full((T, 4, 4), np.nan)
     for t, r in enumerate(results):
         if r.pose is not None:

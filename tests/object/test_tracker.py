@@ -12,8 +12,9 @@ from egoaero.geometry import se3, so3
 from egoaero.object.hand_prior import PALM_KEYPOINTS, HandMotionPrior, HandPriorConfig
 from egoaero.object.observation import canonical_pose
 from egoaero.object.result import FrameResult, TrackStatus
+from egoaero.object.gaps import fill_gaps
 from egoaero.object.tracker import FrameToFrameTracker, IcpBaseline, MemoryPoolTracker, TrackerConfig, \
-    _MotionModel, fill_gaps, make_tracker
+    _MotionModel, make_tracker
 
 N_FRAMES = 25
 HIDDEN = range(10, 15)  # five frames without an object mask while the object keeps moving

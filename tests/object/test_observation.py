@@ -1,0 +1,34 @@
+"""The object region of a frame (egoaero.object.observation): the visible surface, measured independently of
+distance."""
+
+from __future__ import annotations
+
+import numpy as np
+from conftest import K_DEFAULT
+
+from egoaero.object.observation import ObservationConfig, observe
+
+H, W = 240, 320
+
+
+def plane_frame(depth_m: float, rows: slice, cols: slice) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A fronto-parallel plane at `depth_m` filling the image; the object mask is the (rows, cols) rectangle."""
+    depth = np.full((H, W), depth_m, np.float32)
+    mask = np.zeros((H, W), bool)
+    mask[rows, cols] = True
+    rgb = np.full((H, W, 3), 128, np.uint8)
+    return rgb, depth, mask
+
+
+def test_visible_surface_does_not_depend_on_distance():
+    """The same 8 x 6 cm patch at 0.5 m and at 1 m: four times fewer pixels, the same surface in m²."""
+    cfg = ObservationConfig()
+    fx, fy = K_DEFAULT[0, 0], K_DEFAULT[1, 1]
+    patches = []
+    for z in (0.5, 1.0):
+        w, h = int(round(0.08 * fx / z)), int(round(0.06 * fy / z))
+        rgb, depth, mask = plane_frame(z, slice(100, 100 + h), slice(100, 100 + w))
+        patches.append(observe(0, rgb, depth, K_DEFAULT, mask, None, cfg))
+    near, far = patches
+    assert near.area > 3.5 * far.area
+    assert abs(near.surface_area - 0.08 * 0.06) < 0.0002 and abs(far.surface_area - 0.08 * 0.06) < 0.0004
