@@ -129,14 +129,16 @@ def _explained(results: list[FrameResult], hand: HandMotionPrior, head: HeadMoti
     """The gap frames' (4,4) poses under the explanation whose end lands nearest the observed pose there, or None
     when none lands within the tolerance."""
     def miss(ex: _Explanation) -> float:
-        """How far the explanation lands from the observed end pose (inf: not within the tolerance)."""
+        """How far the explanation lands from the observed end pose, deg + mm as the tracker's prior distance (inf:
+        not within the tolerance). Rotation counts: a put-down 2 frames into a pour lands 4 mm nearer than the
+        carry that really happened, but 4 degrees further."""
         T0, T1 = results[ex.start].pose, results[ex.end].pose
         assert T0 is not None and T1 is not None
         landed = ex.move(T0, ex.start, ex.end)
         if landed is None:
             return np.inf
         deg, mm = pose_jump(landed, T1)
-        return mm if deg <= cfg.carried_deg and mm <= cfg.carried_mm else np.inf
+        return deg + mm if deg <= cfg.carried_deg and mm <= cfg.carried_mm else np.inf
 
     misses = [(miss(ex), n, ex) for n, ex in enumerate(_explanations(hand, head, a_hand, a, b, b_hand))]
     best, _, ex = min(misses, key=lambda m: m[:2])
