@@ -46,7 +46,7 @@ class _Explanation:
     """A hidden stretch's motion as consecutive segments, each resting or carried, from frame `segments[0].start`
     to `segments[-1].end`."""
 
-    def __init__(self, segments: list[_Segment], hand: HandMotionPrior, head: HeadMotion) -> None:
+    def __init__(self, segments: list[_Segment], hand: HandMotionPrior | None, head: HeadMotion) -> None:
         self.segments, self.hand, self.head = segments, hand, head
 
     @property
@@ -70,6 +70,7 @@ class _Explanation:
             if seg.kind == REST:
                 pose = self.head.moved(pose, u, v)
             else:
+                assert self.hand is not None, "a carried segment needs the hand's motion"
                 moved = self.hand.propagate(pose, u, v)
                 if moved is None:
                     return None
@@ -95,18 +96,16 @@ def fill_gaps(results: list[FrameResult], max_gap: int, hand: HandMotionPrior | 
     for i, (a, b) in enumerate(zip(observed[:-1], observed[1:])):
         if b - a < 2:
             continue
-        poses = None
+        ex = None
         if hand is not None:
             before = [f for f in reversed(observed[max(i - cfg.anchor_search, 0):i + 1]) if hand.has(f)]
             after = [f for f in observed[i + 1:i + 2 + cfg.anchor_search] if hand.has(f)]
             if before and after:
-                poses = _explained(results, hand, head, before[0], a, b, after[0], cfg)
-        if poses is None and b - a <= max_gap + 1:
-            Ta, Tb = results[a].pose, results[b].pose
-            assert Ta is not None and Tb is not None
-            poses = {t: se3.interpolate(head.moved(Ta, a, t), head.moved(Tb, b, t), (t - a) / (b - a))
-                     for t in range(a + 1, b)}
-        for t, pose in (poses or {}).items():
+                ex = _best_explanation(results, hand, head, before[0], a, b, after[0], cfg)
+        if ex is None and b - a <= max_gap + 1:
+            # Plain interpolation in the world frame is following the resting explanation.
+            ex = _Explanation([_Segment(REST, a, b)], hand, head)
+        for t, pose in ({} if ex is None else _follow(results, ex, a, b)).items():
             r = results[t]
             out[t] = FrameResult(pose, TrackStatus.INTERPOLATED, r.residual_mm, r.inlier_ratio, 0.0, r.matches,
                                  r.reason)
@@ -124,10 +123,10 @@ def _explanations(hand: HandMotionPrior, head: HeadMotion, a_hand: int, a: int, 
     return out
 
 
-def _explained(results: list[FrameResult], hand: HandMotionPrior, head: HeadMotion, a_hand: int, a: int, b: int,
-               b_hand: int, cfg: GapConfig) -> dict[int, np.ndarray] | None:
-    """The gap frames' (4,4) poses under the explanation whose end lands nearest the observed pose there, or None
-    when none lands within the tolerance."""
+def _best_explanation(results: list[FrameResult], hand: HandMotionPrior, head: HeadMotion, a_hand: int, a: int,
+                      b: int, b_hand: int, cfg: GapConfig) -> _Explanation | None:
+    """The explanation whose end lands nearest the observed pose there, or None when none lands within the
+    tolerance or resting through the gap lands nearer (that is the plain interpolation)."""
     def miss(ex: _Explanation) -> float:
         """How far the explanation lands from the observed end pose, deg + mm as the tracker's prior distance (inf:
         not within the tolerance). Rotation counts: a put-down 2 frames into a pour lands 4 mm nearer than the
@@ -142,19 +141,21 @@ def _explained(results: list[FrameResult], hand: HandMotionPrior, head: HeadMoti
 
     misses = [(miss(ex), n, ex) for n, ex in enumerate(_explanations(hand, head, a_hand, a, b, b_hand))]
     best, _, ex = min(misses, key=lambda m: m[:2])
-    # Resting through the gap, when it lands nearer, is left to the plain interpolation.
     if not np.isfinite(best) or miss(_Explanation([_Segment(REST, a, b)], hand, head)) < best:
         return None
-    T0, T1 = results[ex.start].pose, results[ex.end].pose
-    known: dict[int, np.ndarray] = {}
+    return ex
+
+
+def _follow(results: list[FrameResult], ex: _Explanation, a: int, b: int) -> dict[int, np.ndarray]:
+    """The (4,4) poses of the gap frames strictly between the observed frames a and b under the explanation."""
+    T0, T1, Ta, Tb = (results[f].pose for f in (ex.start, ex.end, a, b))
+    assert T0 is not None and T1 is not None and Ta is not None and Tb is not None
+    known = {a: Ta, b: Tb}
     for t in range(a + 1, b):
-        fwd, bwd = ex.move(T0, ex.start, t), ex.move(T1, ex.end, t)  # type: ignore[arg-type]
+        fwd, bwd = ex.move(T0, ex.start, t), ex.move(T1, ex.end, t)
         if fwd is not None and bwd is not None:
             # The two paths differ by the explanation's miss at the far end: blend them, spreading it evenly.
             known[t] = se3.interpolate(fwd, bwd, (t - ex.start) / (ex.end - ex.start))
-    Ta, Tb = results[a].pose, results[b].pose
-    assert Ta is not None and Tb is not None
-    known[a], known[b] = Ta, Tb
     frames = sorted(known)
     poses = {}
     for lo, hi in zip(frames[:-1], frames[1:]):

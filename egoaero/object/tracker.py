@@ -260,17 +260,17 @@ class MemoryPoolTracker:
             return FrameResult(None, TrackStatus.LOST, reason="no_object")
         if self.field is None:
             return self._initialize(obs)
-        with self._timed("features"):
-            feats = self.matcher.extract(obs)
         assert self.motion.last is not None
         gap = obs.index - self.motion.last[0]  # frames since the last observed pose
-        last = self.motion.still(obs.index)
-        assert last is not None
-        predicted = self.motion.predict(obs.index)
         # After more than a short loss the object may be anywhere: match against the whole pool, trust no prior.
         relocalizing = gap > gates.reloc_after_frames
         if relocalizing and obs.surface_area < gates.reloc_min_surface * self.pool.median_surface_area():
             return FrameResult(None, TrackStatus.REJECTED, reason="little_visible")
+        with self._timed("features"):
+            feats = self.matcher.extract(obs)
+        last = self.motion.still(obs.index)
+        assert last is not None
+        predicted = self.motion.predict(obs.index)
         with self._timed("coarse"):
             coarse, references = self._coarse(obs, feats, None if relocalizing else predicted, relocalizing)
         carried = self._hand_prediction(obs.index)
