@@ -158,6 +158,7 @@ tracker:
     margin_px: 24
     erode_px: 2
     hand_dilate_px: 3
+    sliver_points: 60
     max_depth_jump: 0.03
     sample_points: 600
   coarse:

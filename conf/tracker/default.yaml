@@ -13,6 +13,7 @@ observation:
   margin_px: 24
   erode_px: 2
   hand_dilate_px: 3
+  sliver_points: 60        # fewer points than this after band and erosion: cut again, hand pixels only removed
   max_depth_jump: 0.03
   sample_points: 600
 coarse:

@@ -23,6 +23,9 @@ class ObservationConfig:
     margin_px: int = 24          # crop margin around the object mask: room for projective association
     erode_px: int = 2            # mask erosion before back-projection: mixed depth pixels sit on mask borders
     hand_dilate_px: int = 3      # hand pixels (and this band around them) never count as object
+    sliver_points: int = 60      # fewer valid points than this after the band and the erosion: cut again with
+                                 # only the hand's own pixels removed and no erosion (an object seen between
+                                 # fingers is slivers thinner than band + erosion)
     max_depth_jump: float = 0.03  # metres from the region's median depth: bled background/hand pixels
     sample_points: int = 600     # points per frame the dense pose-graph terms use
 
@@ -158,7 +161,21 @@ def observe(index: int, rgb: np.ndarray, depth: np.ndarray, K: np.ndarray, objec
         return empty_observation(index, (W, H), K)
     hand = np.zeros((H, W), bool) if hand_mask is None else hand_mask
     hand_band = cv2.dilate(hand.astype(np.uint8), _disk(cfg.hand_dilate_px)).astype(bool) if hand.any() else hand
-    obj = object_mask & ~hand_band
+    obs = _cut(index, rgb, depth, K, object_mask & ~hand_band, hand, cfg.erode_px, cfg)
+    if obs.valid.sum() < cfg.sliver_points and hand.any():
+        # The band and the erosion guard against a ragged hand border and mixed depth pixels; on slivers between
+        # fingers they leave nothing. The loose cut keeps them: its few stray hand pixels are what the robust
+        # kernels and the inlier check are for, and a frame without points would be lost for certain.
+        loose = _cut(index, rgb, depth, K, object_mask & ~hand, hand, 0, cfg)
+        if loose.valid.sum() > obs.valid.sum():
+            return loose
+    return obs
+
+
+def _cut(index: int, rgb: np.ndarray, depth: np.ndarray, K: np.ndarray, obj: np.ndarray, hand: np.ndarray,
+         erode_px: int, cfg: ObservationConfig) -> ObjectObservation:
+    """The observation of the (H,W) bool object pixels `obj` (hand removed), eroded by erode_px."""
+    H, W = depth.shape
     rows, cols = np.nonzero(obj)
     if rows.size == 0:
         return empty_observation(index, (W, H), K)
@@ -172,7 +189,7 @@ def observe(index: int, rgb: np.ndarray, depth: np.ndarray, K: np.ndarray, objec
     o = obj[crop]
     h = hand[crop]
     points, normals, normal_ok = depth_to_points_and_normals(d, Kc)
-    core = cv2.erode(o.astype(np.uint8), _disk(cfg.erode_px)).astype(bool) if cfg.erode_px > 0 else o
+    core = cv2.erode(o.astype(np.uint8), _disk(erode_px)).astype(bool) if erode_px > 0 else o
     depth_ok = d > 0
     valid = core & depth_ok & normal_ok
     if valid.any():

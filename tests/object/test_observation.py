@@ -32,3 +32,22 @@ def test_visible_surface_does_not_depend_on_distance():
     near, far = patches
     assert near.area > 3.5 * far.area
     assert abs(near.surface_area - 0.08 * 0.06) < 0.0002 and abs(far.surface_area - 0.08 * 0.06) < 0.0004
+
+
+def test_slivers_between_fingers_are_kept():
+    """An object seen through four 5 px gaps between fingers: the hand band (3 px) and the erosion (2 px) leave
+    nothing of it, the loose cut keeps the gaps and never a hand pixel; a plain view keeps its strict cut."""
+    cfg = ObservationConfig()
+    rgb, depth, mask = plane_frame(0.6, slice(80, 140), slice(100, 160))
+    hand = np.zeros((H, W), bool)
+    for c in range(100, 160, 15):
+        hand[70:150, c:c + 10] = True  # fingers 10 px wide, 5 px apart, across the object
+    strict = ObservationConfig(sliver_points=0)
+    assert observe(0, rgb, depth, K_DEFAULT, mask, hand, strict).valid.sum() < cfg.sliver_points
+    obs = observe(0, rgb, depth, K_DEFAULT, mask, hand, cfg)
+    r0, c0 = obs.offset
+    rows, cols = np.nonzero(obs.valid)
+    assert len(rows) >= cfg.sliver_points
+    assert not hand[rows + r0, cols + c0].any()
+    plain = observe(0, rgb, depth, K_DEFAULT, mask, None, cfg)
+    assert plain.valid.sum() == observe(0, rgb, depth, K_DEFAULT, mask, None, strict).valid.sum() < mask.sum()
