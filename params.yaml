@@ -244,6 +244,12 @@ tracker:
     tie_inliers: 0.03
     tie_residual: 1.25
     reacquire_shift_mm: 15.0
+    reloc_search_mm: 60.0
+    reloc_search_steps_mm:
+    - 15.0
+    - 5.0
+    - 2.0
+    reloc_search_points: 150
     insert_min_inliers: 0.9
     insert_min_feature_inliers: 8
   hand_prior:

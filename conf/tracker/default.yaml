@@ -90,6 +90,9 @@ gates:
   tie_inliers: 0.03
   tie_residual: 1.25
   reacquire_shift_mm: 15.0
+  reloc_search_mm: 60.0           # ... and placed where the field fits the frame best (translation searched this
+  reloc_search_steps_mm: [15.0, 5.0, 2.0]   # far, coarse to fine, with 150 of the frame's points)
+  reloc_search_points: 150
   insert_min_inliers: 0.9
   insert_min_feature_inliers: 8   # feature matches to memory frames agreeing with the pose
 hand_prior:                # a grasped object follows the palm (hand/estimates.npz) across hidden stretches

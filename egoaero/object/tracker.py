@@ -16,7 +16,7 @@ from typing import Iterator, Protocol
 
 import numpy as np
 
-from egoaero.geometry import se3, so3
+from egoaero.geometry import se3
 from egoaero.object.coarse import CoarseConfig, CoarseEstimate, FeatureMatcher, FrameFeatures, ransac_pose
 from egoaero.object.gaps import GapConfig
 from egoaero.object.hand_prior import HandMotionPrior, HandPriorConfig
@@ -24,6 +24,7 @@ from egoaero.object.icp import IcpConfig, IcpTracker
 from egoaero.object.memory_pool import Keyframe, MemoryPool, MemoryPoolConfig, view_direction
 from egoaero.object.motion import HeadMotion, pose_jump
 from egoaero.object.observation import ObjectObservation, ObservationConfig, canonical_pose
+from egoaero.object import relocalize
 from egoaero.object.pose_graph import FeatureEdge, GraphNode, GraphSolution, PoseGraph, PoseGraphConfig
 from egoaero.object.result import FrameResult, TrackStatus
 from egoaero.object.tsdf import TSDFVolume
@@ -79,7 +80,10 @@ class GateConfig:
     tie_residual: float = 1.25     # ... and whose E_geo RMS is within this factor: the one nearest the prior wins
     reacquire_shift_mm: float = 15.0  # back from a loss on the palm's prediction alone: also start the pose graph
                                    # this far from it along each camera axis (the estimator's error, 1-3 cm, is
-                                   # wider than the dense terms' basin)
+                                   # wider than the dense terms' basin) ...
+    reloc_search_mm: float = 60.0  # ... and from it moved to where the field fits the frame best, searched this
+    reloc_search_steps_mm: tuple[float, ...] = (15.0, 5.0, 2.0)  # far, coarse to fine (relocalize.placed),
+    reloc_search_points: int = 150  # with this many of the frame's points
 
 
 @dataclass(frozen=True)
@@ -291,7 +295,7 @@ class MemoryPoolTracker:
         if carried is not None and (coarse.pose is None or not self._within_jump(coarse.pose, carried, 1)):
             starts.append(carried)
             if gap > 1 and coarse.pose is None:
-                starts += _shifted(carried, gates.reacquire_shift_mm)
+                starts += _shifted(carried, gates.reacquire_shift_mm) + self._placed(obs, carried)
             if coarse.pose is None and not relocalizing:
                 starts.append(last)  # the hand may be letting go: the object stays where it was
         elif carried is None and not relocalizing and (
@@ -457,33 +461,39 @@ class MemoryPoolTracker:
         return pose
 
     def _turned_hypotheses(self, obs: ObjectObservation, base: np.ndarray | None) -> list[np.ndarray]:
-        """Re-localisation hypotheses without features or hand: the (4,4) `base` pose turned about the visible
-        centroid by reloc_turns_deg about each camera axis, ranked by the share of the frame's points the field
-        puts on the surface; the best reloc_hypotheses of them (base included in the ranking)."""
+        """Re-localisation hypotheses without features or hand: the (4,4) `base` pose, and the best
+        reloc_hypotheses of it turned about the visible centroid by reloc_turns_deg about each camera axis
+        (relocalize.turned), ranked by the share of the frame's points the field puts on the surface.
+
+        The base (the object did not turn while hidden) is always tried, never ranked away: its translation is
+        only the visible centroid's shift, which a different visible part of the object moves by centimetres, so
+        before the pose graph has aligned it the field scores it below a wrong turn that happens to fit (any
+        turn fits a ball). After the pose graph, equal fits go to the start nearest the prior."""
         if base is None:
             return []
+        poses = relocalize.turned(base, obs.centroid(), self.cfg.gates.reloc_turns_deg)
+        if self.field is None or not self.field.ready or not poses:
+            return [base]
+        share = relocalize.on_surface(self.field, obs.sampled_points(), poses, self._surface_tol)
+        order = np.argsort(-share, kind="stable")[: self.cfg.gates.reloc_hypotheses]
+        return [base] + [poses[i] for i in order]
+
+    def _placed(self, obs: ObjectObservation, pose: np.ndarray) -> list[np.ndarray]:
+        """The (4,4) palm prediction `pose` with its translation searched on the field (relocalize.placed); empty
+        while the field is not ready."""
         gates = self.cfg.gates
-        c = obs.centroid()
-        poses = [base]
-        for axis in np.eye(3):
-            for deg in gates.reloc_turns_deg:
-                for sign in (1.0, -1.0):
-                    if sign < 0 and deg % 360 == 180:
-                        continue  # +180 and -180 are the same turn
-                    R = so3.exp(axis * np.radians(sign * deg))
-                    turn = se3.make_pose(R, c - R @ c)
-                    poses.append(turn @ base)
-        if self.field is None or not self.field.ready or len(poses) == 1:
-            return poses[:1]
-        pts = obs.sampled_points().astype(float)
-        tol = 2 * self.cfg.pose_graph.sdf_scale_mm * 1e-3
-        scores = []
-        for T in poses:
-            inv = se3.inverse(T)
-            sdf, _, known = self.field.sdf_and_gradient(pts @ inv[:3, :3].T + inv[:3, 3])
-            scores.append(float((known & (np.abs(sdf) < tol)).mean()))
-        order = np.argsort(-np.array(scores), kind="stable")[: gates.reloc_hypotheses]
-        return [poses[i] for i in order]
+        if self.field is None or not self.field.ready:
+            return []
+        pts = obs.sampled_points()
+        pts = pts[np.linspace(0, len(pts) - 1, min(gates.reloc_search_points, len(pts))).round().astype(np.int64)]
+        return [relocalize.placed(self.field, pts, pose, self._surface_tol, 1e-3 * gates.reloc_search_mm,
+                                  tuple(1e-3 * s for s in gates.reloc_search_steps_mm))]
+
+    @property
+    def _surface_tol(self) -> float:
+        """Metres from the field's zero level set within which a point counts as on the surface (two E_sdf
+        scales) when hypotheses are ranked."""
+        return 2 * self.cfg.pose_graph.sdf_scale_mm * 1e-3
 
     def _hand_prediction(self, frame: int) -> np.ndarray | None:
         """Where the palm carried the object to by `frame`, while the recent frames show it moving with the hand.

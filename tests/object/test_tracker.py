@@ -405,7 +405,8 @@ def test_reacquisition_shifts_the_palm_prediction_along_each_camera_axis():
 
 def test_relocalization_hypotheses_find_a_turn_the_field_recognises(easy, poses):
     """Without features or a hand, the last pose turned by a tried angle about a camera axis: when the object
-    really turned by 90 degrees about the optical axis, the field ranks that hypothesis first."""
+    really turned by 90 degrees about the optical axis, the field ranks that hypothesis first among the turns; the
+    unturned pose is always tried before them."""
     observations, tracker, results = easy
     t = 12
     est = results[t].pose
@@ -413,10 +414,24 @@ def test_relocalization_hypotheses_find_a_turn_the_field_recognises(easy, poses)
     R = so3.exp(np.radians(90.0) * np.array([0.0, 0.0, 1.0]))
     stale = se3.make_pose(R, c - R @ c) @ est  # where the object would be had it not turned back
     hyps = tracker._turned_hypotheses(observations[t], stale)
-    assert len(hyps) == TrackerConfig().gates.reloc_hypotheses
-    rot, trans = pose_errors(hyps[0], poses[t], results[0].pose, poses[0])
+    assert len(hyps) == 1 + TrackerConfig().gates.reloc_hypotheses
+    assert hyps[0] is stale
+    rot, trans = pose_errors(hyps[1], poses[t], results[0].pose, poses[0])
     assert rot < 2.0 and trans < 3.0, f"{rot:.2f} deg, {trans:.2f} mm"
     assert tracker._turned_hypotheses(observations[t], None) == []
+
+
+def test_a_palm_prediction_is_placed_where_the_field_fits_the_frame(easy, poses):
+    """Back from a loss on the palm's prediction, right in rotation but 4 cm off (a lever arm's worth of hand
+    estimator error, beyond the dense terms' basin): the translation search puts it back within a few mm."""
+    observations, tracker, results = easy
+    t = 12
+    est = results[t].pose
+    off = se3.make_pose(est[:3, :3], est[:3, 3] + np.array([0.025, -0.02, 0.025]))
+    (placed,) = tracker._placed(observations[t], off)
+    np.testing.assert_allclose(placed[:3, :3], est[:3, :3])
+    rot, trans = pose_errors(placed, poses[t], results[0].pose, poses[0])
+    assert trans < 4.0, f"{trans:.2f} mm (start {1e3 * np.linalg.norm(off[:3, 3] - est[:3, 3]):.0f} mm off)"
 
 
 # -- ego-motion compensation ---------------------------------------------------------------------------------------
