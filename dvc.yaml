@@ -74,6 +74,7 @@ stages:
         - egoaero/object
         - egoaero/geometry
         - egoaero/pipeline/track_object.py
+        - egoaero/pipeline/ego_motion.py
       params:
         - tracker
       outs:
@@ -109,6 +110,7 @@ stages:
         - egoaero/slam/table.py
         - egoaero/io/demo.py
         - egoaero/pipeline/assemble.py
+        - egoaero/pipeline/ego_motion.py
       params:
         - assemble
       outs:

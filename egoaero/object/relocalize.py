@@ -1,7 +1,8 @@
 """Re-localisation hypotheses: poses a lost object may have reappeared at, for the pose graph to refine.
 
 Feature matches to the memory pool re-localise a view the pool has seen. Without them the tracker tries poses its
-object field can test: the last pose turned by fixed angles (an object turned while hidden), and the palm's
+object field can test: the last pose turned by fixed angles (an object turned while hidden, about a camera axis or
+the table's normal), and the palm's
 prediction for a grasped object with its translation searched: a hand estimate's rotation is good to a few degrees,
 but the object's origin, a lever arm away from the palm, lands 2-5 cm off, wider than the dense terms' basin.
 """
@@ -14,11 +15,13 @@ from egoaero.geometry import se3, so3
 from egoaero.object.field import ObjectField
 
 
-def turned(base: np.ndarray, centre: np.ndarray, turns_deg: tuple[float, ...]) -> list[np.ndarray]:
+def turned(base: np.ndarray, centre: np.ndarray, turns_deg: tuple[float, ...], axes: np.ndarray = np.eye(3)
+           ) -> list[np.ndarray]:
     """The (4,4) object-to-camera `base` pose turned about the (3,) camera-frame point `centre` (metres) by each
-    of `turns_deg` (and its negative) about each camera axis; base itself is not among them."""
+    of `turns_deg` (and its negative) about each of the (A,3) camera-frame unit `axes`; base itself is not among
+    them."""
     poses = []
-    for axis in np.eye(3):
+    for axis in axes:
         for deg in turns_deg:
             for sign in (1.0, -1.0):
                 if sign < 0 and deg % 360 == 180:

@@ -230,11 +230,14 @@ class MemoryPoolTracker:
     """The paper's tracker: coarse RANSAC pose, keyframe memory pool, local pose graph with the TSDF field.
 
     With a hand track (`hand`), a grasped object hidden or turned to unseen views is re-acquired from the palm's
-    motion as well as from the pool."""
+    motion as well as from the pool; with the table's normal, also from turns on the table."""
 
     def __init__(self, cfg: TrackerConfig, hand: HandMotionPrior | None = None,
-                 camera_poses: np.ndarray | None = None) -> None:
+                 camera_poses: np.ndarray | None = None, table_normal: np.ndarray | None = None) -> None:
         self.cfg = cfg
+        # (3,) unit normal of the table in the world frame of `camera_poses` (stage ego_motion's plane): a pushed
+        # or put-down object turns about it, which no camera axis of a downward-looking head is
+        self.table_normal = None if table_normal is None else np.asarray(table_normal, float)
         self.hand = hand
         self.history: list[tuple[int, np.ndarray]] = []  # recent observed (frame, pose), bounded
         self.carry_ref: tuple[int, np.ndarray] | None = None  # (frame, pose) where the hand started carrying
@@ -462,8 +465,9 @@ class MemoryPoolTracker:
 
     def _turned_hypotheses(self, obs: ObjectObservation, base: np.ndarray | None) -> list[np.ndarray]:
         """Re-localisation hypotheses without features or hand: the (4,4) `base` pose, and the best
-        reloc_hypotheses of it turned about the visible centroid by reloc_turns_deg about each camera axis
-        (relocalize.turned), ranked by the share of the frame's points the field puts on the surface.
+        reloc_hypotheses of it turned about the visible centroid by reloc_turns_deg about each camera axis and the
+        table's normal (relocalize.turned), ranked by the share of the frame's points the field puts on the
+        surface.
 
         The base (the object did not turn while hidden) is always tried, never ranked away: its translation is
         only the visible centroid's shift, which a different visible part of the object moves by centimetres, so
@@ -471,7 +475,10 @@ class MemoryPoolTracker:
         turn fits a ball). After the pose graph, equal fits go to the start nearest the prior."""
         if base is None:
             return []
-        poses = relocalize.turned(base, obs.centroid(), self.cfg.gates.reloc_turns_deg)
+        axes = np.eye(3)
+        if self.table_normal is not None:
+            axes = np.vstack([axes, self.motion.head.camera(obs.index)[:3, :3].T @ self.table_normal])
+        poses = relocalize.turned(base, obs.centroid(), self.cfg.gates.reloc_turns_deg, axes)
         if self.field is None or not self.field.ready or not poses:
             return [base]
         share = relocalize.on_surface(self.field, obs.sampled_points(), poses, self._surface_tol)
@@ -572,11 +579,11 @@ class IcpBaseline:
 
 
 def make_tracker(cfg: TrackerConfig, hand: HandMotionPrior | None = None,
-                 camera_poses: np.ndarray | None = None) -> Tracker:
-    """The tracker `tracker.method` names (only the memory-pool method uses a hand track and the (T,4,4)
-    camera-to-world poses of stage ego_motion)."""
+                 camera_poses: np.ndarray | None = None, table_normal: np.ndarray | None = None) -> Tracker:
+    """The tracker `tracker.method` names (only the memory-pool method uses a hand track, the (T,4,4)
+    camera-to-world poses of stage ego_motion and the (3,) world-frame table normal)."""
     if cfg.method == "gt":
         raise ValueError("tracker.method=gt is the oracle poses of gt/, not a tracker (egoaero.pipeline.track_object)")
     if cfg.method == "memory_pool":
-        return MemoryPoolTracker(cfg, hand, camera_poses)
+        return MemoryPoolTracker(cfg, hand, camera_poses, table_normal)
     return FrameToFrameTracker(cfg) if cfg.method == "frame_to_frame" else IcpBaseline(cfg)

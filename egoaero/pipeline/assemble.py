@@ -9,23 +9,15 @@ import numpy as np
 
 from egoaero.config import build_section
 from egoaero.demo.assemble import FORMAT, AssembleConfig, Demo, assemble
-from egoaero.geometry.plane import Plane
 from egoaero.io import Sequence, SequenceError
 from egoaero.io.demo import read_demo, write_demo
 from egoaero.pipeline import outputs
+from egoaero.pipeline.ego_motion import table_plane
 from egoaero.pipeline.stage import Stage, StageContext
 
 
 def assemble_config(params: dict[str, Any]) -> AssembleConfig:
     return build_section(AssembleConfig, params, "assemble")
-
-
-def _plane(ctx: StageContext) -> Plane | None:
-    path = ctx.run.root / outputs.TABLE_PLANE
-    if not path.is_file():
-        return None
-    with np.load(path) as npz:
-        return Plane(np.asarray(npz["normal"], float), float(npz["offset"]))
 
 
 def _assemble(ctx: StageContext) -> dict[str, Any]:
@@ -45,7 +37,7 @@ def _assemble(ctx: StageContext) -> dict[str, Any]:
     for name, a in (("hand", hand_joints), ("camera", camera), ("object", object_poses)):
         if len(a) != T:
             raise SequenceError(ctx.run.root, f"the {name} output has {len(a)} frames; the sequence has {T}")
-    plane = _plane(ctx)
+    plane = table_plane(ctx)
     W, verts, joints, obj, cam = assemble(hand_vertices, hand_joints, hand_valid, camera, object_poses,
                                           object_valid, plane, cfg)
     mesh_path = ctx.run.root / outputs.OBJECT_MESH

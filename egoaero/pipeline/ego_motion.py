@@ -15,8 +15,9 @@ import numpy as np
 
 from egoaero.cli_support import progress_printer
 from egoaero.config import build_section
+from egoaero.geometry.plane import Plane
 from egoaero.geometry.se3 import transform_points
-from egoaero.io import Sequence, atomic_save_npy, atomic_save_npz, iter_frames
+from egoaero.io import Sequence, SequenceError, atomic_save_npy, atomic_save_npz, iter_frames
 from egoaero.io.tum import write_tum
 from egoaero.pipeline import outputs
 from egoaero.pipeline.stage import Stage, StageContext
@@ -29,6 +30,18 @@ from egoaero.slam.table import fit_table
 def slam_config(params: dict[str, Any]) -> SlamConfig:
     """The `slam` section of params as a SlamConfig (every key required, types checked)."""
     return build_section(SlamConfig, params, "slam")
+
+
+def table_plane(ctx: StageContext) -> Plane | None:
+    """The table plane this stage wrote for the run (world frame, metres); None where it found no table."""
+    path = ctx.run.root / outputs.TABLE_PLANE
+    if not path.is_file():
+        return None
+    with np.load(path) as npz:
+        normal, offset = np.asarray(npz["normal"], float), float(npz["offset"])
+    if normal.shape != (3,) or not np.isfinite(normal).all() or not np.isfinite(offset):
+        raise SequenceError(path, f"expected a finite (3,) normal and offset, got normal of shape {normal.shape}")
+    return Plane(normal / np.linalg.norm(normal), offset)
 
 
 def estimate_ego_motion(seq: Sequence, cfg: SlamConfig, progress: Callable[[int, int], None] | None = None

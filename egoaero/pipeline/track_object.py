@@ -22,6 +22,7 @@ from egoaero.object.result import REASONS, FrameResult, TrackStatus
 from egoaero.object.gaps import fill_gaps
 from egoaero.object.tracker import MemoryPoolTracker, TrackerConfig, make_tracker
 from egoaero.pipeline import outputs
+from egoaero.pipeline.ego_motion import table_plane
 from egoaero.pipeline.stage import Stage, StageContext
 
 
@@ -78,15 +79,17 @@ def _camera_poses(ctx: StageContext, seq: Sequence) -> np.ndarray:
 
 
 def track_sequence(seq: Sequence, cfg: TrackerConfig, progress: Callable[[int, int], None] | None = None,
-                   camera_poses: np.ndarray | None = None) -> TrackingOutput:
+                   camera_poses: np.ndarray | None = None, table_normal: np.ndarray | None = None) -> TrackingOutput:
     """Track the object through every frame of a sequence (needs masks/object; masks/hand is optional).
 
     camera_poses: (T,4,4) camera-to-world poses of stage ego_motion, metres: the motion prior then holds an object
-    nobody moves still in the world rather than in the moving camera (None: a still head)."""
+    nobody moves still in the world rather than in the moving camera (None: a still head).
+    table_normal: (3,) unit normal of stage ego_motion's table plane, world frame: re-localisation also tries turns
+    about it (None: camera axes only)."""
     _require_masks(seq)
     est = seq.hand_estimates() if cfg.hand_prior.enabled else None
     hand = None if est is None else HandMotionPrior(est.joints, est.valid, cfg.hand_prior)
-    tracker = make_tracker(cfg, hand, camera_poses)
+    tracker = make_tracker(cfg, hand, camera_poses, table_normal)
     results: list[FrameResult] = []
     seconds = {"read": 0.0, "observe": 0.0, "track": 0.0}
     T = seq.num_frames
@@ -160,7 +163,9 @@ def _track_object(ctx: StageContext) -> dict[str, Any]:
     else:
         _require_masks(seq)
         camera = _camera_poses(ctx, seq) if cfg.ego_motion else None
-        out = track_sequence(seq, cfg, progress_printer("track_object"), camera)
+        plane = table_plane(ctx) if camera is not None else None
+        out = track_sequence(seq, cfg, progress_printer("track_object"), camera,
+                             None if plane is None else plane.normal)
     atomic_save_npy(ctx.output(outputs.OBJECT_POSES), out.poses)
     atomic_save_npy(ctx.output(outputs.OBJECT_VALID), out.valid)
     atomic_save_npy(ctx.output(outputs.OBJECT_STATUS), out.status)

@@ -421,6 +421,28 @@ def test_relocalization_hypotheses_find_a_turn_the_field_recognises(easy, poses)
     assert tracker._turned_hypotheses(observations[t], None) == []
 
 
+def test_relocalization_hypotheses_turn_about_the_table_normal(poses):
+    """An object pushed round on a table while hidden turns about the table's normal, which for a head looking
+    down at the table is no camera axis: with the normal, the tracker's hypotheses contain that turn."""
+    observations = [textured_observation(T, t) for t, T in enumerate(poses[:13])]
+    up = np.array([0.0, -0.8, -0.6])  # a table seen from above at 37 deg, camera frame (a still head: world)
+    tracker = make_tracker(TrackerConfig(), table_normal=up)
+    results = track(tracker, observations)
+    t = 12
+    est = results[t].pose
+    c = observations[t].centroid()
+    R = so3.exp(np.radians(-135.0) * up)
+    stale = se3.make_pose(R, c - R @ c) @ est  # where the object would be had it not turned back
+    hyps = tracker._turned_hypotheses(observations[t], stale)
+    errors = [pose_errors(T, poses[t], results[0].pose, poses[0]) for T in hyps[1:]]
+    assert min(rot for rot, _ in errors) < 2.0, errors
+    plain = make_tracker(TrackerConfig())
+    track(plain, observations)
+    errors = [pose_errors(T, poses[t], results[0].pose, poses[0]) for T in plain._turned_hypotheses(
+        observations[t], stale)]
+    assert min(rot for rot, _ in errors) > 20.0, errors
+
+
 def test_a_palm_prediction_is_placed_where_the_field_fits_the_frame(easy, poses):
     """Back from a loss on the palm's prediction, right in rotation but 4 cm off (a lever arm's worth of hand
     estimator error, beyond the dense terms' basin): the translation search puts it back within a few mm."""
