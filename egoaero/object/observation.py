@@ -132,6 +132,11 @@ def _read_only(*arrays: np.ndarray) -> tuple[np.ndarray, ...]:
     return arrays
 
 
+def even_stride(n: int, k: int) -> np.ndarray:
+    """(min(k, n),) int64 indices into range(n) at an even stride: a deterministic, uniform subsample."""
+    return np.linspace(0, n - 1, min(k, n)).round().astype(np.int64)
+
+
 def _disk(radius: int) -> np.ndarray:
     return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
 
@@ -201,9 +206,7 @@ def _cut(index: int, rgb: np.ndarray, depth: np.ndarray, K: np.ndarray, obj: np.
     touching = h & cv2.dilate(o.astype(np.uint8), _disk(cfg.margin_px // 2)).astype(bool)
     hand_occlusion = float(touching.sum() / max(area + touching.sum(), 1))
     flat = np.flatnonzero(valid.ravel())
-    if flat.size > cfg.sample_points:
-        # Even stride over the valid pixels: deterministic and spatially uniform.
-        flat = flat[np.linspace(0, flat.size - 1, cfg.sample_points).round().astype(np.int64)]
+    flat = flat[even_stride(flat.size, cfg.sample_points)]  # spatially uniform over the valid pixels
     gray = cv2.cvtColor(np.ascontiguousarray(rgb[crop]), cv2.COLOR_RGB2GRAY)
     return ObjectObservation(index, (int(r0), int(c0)), Kc, (W, H), gray, d, points.astype(np.float32),
                              normals.astype(np.float32), o, h, valid, flat, area, depth_ratio, hand_occlusion)

@@ -15,7 +15,7 @@ from egoaero.geometry import se3, so3
 from egoaero.object.field import ObjectField
 
 
-def turned(base: np.ndarray, centre: np.ndarray, turns_deg: tuple[float, ...], axes: np.ndarray = np.eye(3)
+def turned(base: np.ndarray, centre: np.ndarray, turns_deg: tuple[float, ...], axes: np.ndarray
            ) -> list[np.ndarray]:
     """The (4,4) object-to-camera `base` pose turned about the (3,) camera-frame point `centre` (metres) by each
     of `turns_deg` (and its negative) about each of the (A,3) camera-frame unit `axes`; base itself is not among
@@ -37,8 +37,13 @@ def on_surface(field: ObjectField, points: np.ndarray, poses: list[np.ndarray], 
     shares = []
     for T in poses:
         inv = se3.inverse(T)
-        shares.append(float((np.abs(field.sdf(points @ inv[:3, :3].T + inv[:3, 3])) < tol).mean()))
+        shares.append(float(_near_surface(field, points @ inv[:3, :3].T + inv[:3, 3], tol).mean()))
     return np.array(shares)
+
+
+def _near_surface(field: ObjectField, x: np.ndarray, tol: float) -> np.ndarray:
+    """(N,) bool: the (N,3) object-frame points within `tol` metres of the field's surface (unknown: False)."""
+    return np.abs(field.sdf(x)) < tol
 
 
 def placed(field: ObjectField, points: np.ndarray, pose: np.ndarray, tol: float, reach: float,
@@ -59,7 +64,7 @@ def placed(field: ObjectField, points: np.ndarray, pose: np.ndarray, tol: float,
         ticks = np.arange(-k, k + 1) * step
         offsets = np.stack(np.meshgrid(ticks, ticks, ticks, indexing="ij"), axis=-1).reshape(-1, 3) + best
         x = (x0[None] - (offsets @ R)[:, None]).reshape(-1, 3)
-        share = (np.abs(field.sdf(x)) < tol).reshape(len(offsets), len(points)).mean(axis=1)
+        share = _near_surface(field, x, tol).reshape(len(offsets), len(points)).mean(axis=1)
         best = offsets[np.lexsort((np.linalg.norm(offsets, axis=1), -share))[0]]
         half = step
     return se3.make_pose(R, pose[:3, 3] + best)

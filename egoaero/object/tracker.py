@@ -23,7 +23,7 @@ from egoaero.object.hand_prior import HandMotionPrior, HandPriorConfig
 from egoaero.object.icp import IcpConfig, IcpTracker
 from egoaero.object.memory_pool import Keyframe, MemoryPool, MemoryPoolConfig, view_direction
 from egoaero.object.motion import HeadMotion, pose_jump
-from egoaero.object.observation import ObjectObservation, ObservationConfig, canonical_pose
+from egoaero.object.observation import ObjectObservation, ObservationConfig, canonical_pose, even_stride
 from egoaero.object import relocalize
 from egoaero.object.pose_graph import FeatureEdge, GraphNode, GraphSolution, PoseGraph, PoseGraphConfig
 from egoaero.object.result import FrameResult, TrackStatus
@@ -492,7 +492,7 @@ class MemoryPoolTracker:
         if self.field is None or not self.field.ready:
             return []
         pts = obs.sampled_points()
-        pts = pts[np.linspace(0, len(pts) - 1, min(gates.reloc_search_points, len(pts))).round().astype(np.int64)]
+        pts = pts[even_stride(len(pts), gates.reloc_search_points)]
         return [relocalize.placed(self.field, pts, pose, self._surface_tol, 1e-3 * gates.reloc_search_mm,
                                   tuple(1e-3 * s for s in gates.reloc_search_steps_mm))]
 

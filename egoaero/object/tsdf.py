@@ -39,6 +39,7 @@ from skimage.measure import marching_cubes
 
 from egoaero.geometry.distance import distance_to_mask
 from egoaero.object.field import FieldSample
+from egoaero.object.observation import even_stride
 
 _NEAR_M = 1e-3  # voxels closer to the camera plane than this (or behind it) have no image
 _CHUNK_VOXELS = 1 << 16  # voxels per vectorised block: large enough to amortise numpy calls, small for the cache
@@ -478,9 +479,8 @@ class TSDFVolume:
             normals = g / np.where(gn > 0, gn, 1.0)[:, None]
             p = p - s[:, None] * normals
         p, normals = p[keep], normals[keep]
-        if len(p) > max_points:
-            keep = np.linspace(0, len(p) - 1, max_points).round().astype(np.int64)
-            p, normals = p[keep], normals[keep]
+        keep = even_stride(len(p), max_points)
+        p, normals = p[keep], normals[keep]
         return p, normals
 
     def extract_mesh(self) -> trimesh.Trimesh | None:
