@@ -172,6 +172,10 @@ class _Candidate:
             return self.agreeing > other.agreeing
         return self.motion < other.motion
 
+    def clearly_beats(self, other: _Candidate, tie: float) -> bool:
+        """More of the frame on the model by more than `tie`, at no higher E_geo RMS."""
+        return self.inliers > other.inliers + tie and self.residual <= other.residual
+
 
 class FrameToFrameTracker:
     """Baseline: the coarse RANSAC pose from matches to the previous tracked frame only, nothing else."""
@@ -289,6 +293,14 @@ class MemoryPoolTracker:
             # object, or one turned by about a tried angle while hidden). Tried beside the palm's prediction too:
             # a hand that let go while the object was lost still "carries" it.
             recentered = self._turned_hypotheses(obs, self._recentered(obs))
+            # The last pose may have been off (a smooth surface sliding along itself before the loss), and the
+            # centroid's shift carries that offset: the unturned hypothesis is also placed where the field fits.
+            recentered += self._placed(obs, recentered[0]) if recentered else []
+            if carried is None:
+                # A hand may have picked the object up while it was hidden (the hand itself hides it): where the
+                # palm would have carried it, placed on the field. Judged by the re-localisation checks.
+                grasped = self._grasped(obs.index)
+                recentered += [] if grasped is None else self._placed(obs, grasped)
         if relocalizing and coarse.pose is None and carried is None and not recentered:
             return FrameResult(None, TrackStatus.REJECTED, matches=coarse.matches, reason="no_relocalization")
         if carried is not None and (gap > 1 or coarse.pose is None):
@@ -314,7 +326,7 @@ class MemoryPoolTracker:
             deg, mm = pose_jump(coarse.pose, predicted)
             if deg > gates.recheck_deg or mm > gates.recheck_mm:
                 starts.append(predicted)
-        best, reason = None, ""
+        best, jumped, reason = None, None, ""
         for initial in starts:
             with self._timed("select"):
                 memory = self.pool.select(obs, initial)
@@ -324,7 +336,7 @@ class MemoryPoolTracker:
             residual, inliers = solution.geo_rms_mm, self._inlier_ratio(solution, obs.sample.size)
             reason = self._check(pose, predicted, residual, inliers, gap,
                                  relocalizing and not (carried is not None and initial is carried))
-            if reason:
+            if reason and reason != "pose_jump":
                 continue
             # Equally good fits: the one more feature matches agree with wins (evidence beats a prior; judged at
             # each fit, not by where it started: a weak consensus of a few matches on a smooth surface is often
@@ -335,8 +347,18 @@ class MemoryPoolTracker:
             prior = carried if carried is not None else se3.make_pose(last[:3, :3], ahead[:3, 3])
             candidate = _Candidate(memory, solution, residual, inliers, self._agreement(feats, pose, references)[0],
                                    sum(pose_jump(pose, prior)))
-            if best is None or candidate.beats(best, gates.tie_inliers, gates.tie_residual):
+            if reason:
+                if jumped is None or candidate.beats(jumped, gates.tie_inliers, gates.tie_residual):
+                    jumped = candidate
+            elif best is None or candidate.beats(best, gates.tie_inliers, gates.tie_residual):
                 best = candidate
+        if (best is not None and jumped is not None and jumped.clearly_beats(best, gates.tie_inliers)
+                and pose_jump(jumped.solution.poses[0], predicted)[0] <= gates.jump_deg * gap):
+            # The prediction is extrapolated from the track's own last poses: where those lagged behind a moving
+            # object (a smooth surface sliding along itself), a start within the gate fits the frame worse than
+            # the consensus beyond it. A shift is rejected only where the frame does not contradict the prediction;
+            # a turn beyond the gate always is (a symmetric object fits its wrong turns equally well).
+            best = jumped
         if best is None:
             return FrameResult(None, TrackStatus.REJECTED, residual, inliers, matches=coarse.matches, reason=reason)
         memory, solution, residual, inliers = best.memory, best.solution, best.residual, best.inliers
@@ -523,6 +545,16 @@ class MemoryPoolTracker:
             return None
         ref, pose = self.carry_ref
         return self.hand.propagate(pose, ref, frame)
+
+    def _grasped(self, frame: int) -> np.ndarray | None:
+        """The last tracked pose carried by the palm's motion from the latest tracked frame with a hand to
+        `frame`: where the object went had the hand grasped it unseen (None without a hand at both)."""
+        if self.hand is None or not self.cfg.hand_prior.enabled:
+            return None
+        for tracked, pose in reversed(self.history):
+            if self.hand.has(tracked):
+                return self.hand.propagate(pose, tracked, frame)
+        return None
 
     def _inlier_ratio(self, solution: GraphSolution, points: int) -> float:
         """The share of the current frame's `points` (sampled points) that agree with the model: judged by the field

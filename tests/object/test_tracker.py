@@ -372,6 +372,10 @@ def test_candidates_prefer_the_fit_then_the_residual_then_the_features_then_the_
                                                        tie_residual=1.25)
     assert not cand(0.99, False, 5.0, residual=1.2).beats(cand(1.0, False, 1.0, residual=1.4), tie=0.03,
                                                            tie_residual=1.25)
+    # Beyond the jump gate a fit must be clearly better: more inliers by more than the tie, no higher residual.
+    assert cand(0.99, False, 50.0, residual=1.8).clearly_beats(cand(0.95, True, 0.0, residual=2.1), tie=0.03)
+    assert not cand(0.97, False, 50.0, residual=1.8).clearly_beats(cand(0.95, True, 0.0, residual=2.1), tie=0.03)
+    assert not cand(0.99, False, 50.0, residual=2.2).clearly_beats(cand(0.95, True, 0.0, residual=2.1), tie=0.03)
 
 
 def test_inliers_are_judged_by_the_field_where_it_knows_enough_points():
@@ -454,6 +458,60 @@ def test_a_palm_prediction_is_placed_where_the_field_fits_the_frame(easy, poses)
     np.testing.assert_allclose(placed[:3, :3], est[:3, :3])
     rot, trans = pose_errors(placed, poses[t], results[0].pose, poses[0])
     assert trans < 4.0, f"{trans:.2f} mm (start {1e3 * np.linalg.norm(off[:3, 3] - est[:3, 3]):.0f} mm off)"
+
+
+
+def without_feature_consensus(tracker: MemoryPoolTracker) -> None:
+    """From now on the tracker's matches form no RANSAC consensus (an unseen face, a textureless view)."""
+    from egoaero.object.coarse import CoarseEstimate
+
+    coarse = tracker._coarse
+
+    def no_consensus(obs, feats, predicted, relocalizing):
+        est, refs = coarse(obs, feats, predicted, relocalizing)
+        return CoarseEstimate(None, 0, est.matches), refs
+
+    tracker._coarse = no_consensus
+
+
+def test_a_relocalization_without_features_places_a_last_pose_that_was_off(poses):
+    """The last pose before a loss was 3 cm off (a smooth surface slid along itself), and back from the loss no
+    feature consensus forms: the last pose moved by the centroid's shift keeps that offset, the one placed where
+    the field fits the frame does not."""
+    tracker = make_tracker(TrackerConfig())
+    observations = [textured_observation(T, t, empty_mask=t in HIDDEN) for t, T in enumerate(poses)]
+    results = track(tracker, observations[:10])
+    frame, pose = tracker.motion.last
+    off = se3.make_pose(pose[:3, :3], pose[:3, 3] + np.array([0.03, 0.0, 0.0]))
+    tracker.motion.last, tracker.prev = (frame, off), (tracker.prev[0], off)
+    tracker.history[-1] = (frame, off)
+    track(tracker, observations[10:15])
+    without_feature_consensus(tracker)
+    r = tracker.track(observations[15])
+    assert r.status == TrackStatus.RELOCALIZED
+    rot, trans = pose_errors(r.pose, poses[15], results[0].pose, poses[0])
+    assert rot < 4.0 and trans < 4.0, f"{rot:.2f} deg, {trans:.2f} mm"  # it turned 10 deg while hidden
+
+
+
+def test_a_hand_that_picked_the_object_up_while_it_was_hidden_relocalizes_it(poses):
+    """The palm stood still while the object moved by itself (no carry), then grasped the hidden object and turned
+    it 65 deg: back from the loss without a feature consensus, the last pose carried by the palm's motion is
+    tried and wins."""
+    view = poses[9][:3, :3].T @ np.array([0.3, 0.0, 1.0]) / np.hypot(0.3, 1.0)  # object frame, near the viewing ray
+    back = poses[9] @ se3.make_pose(so3.exp(np.radians(65.0) * view), np.zeros(3))
+    truth = np.concatenate([poses[:10], np.stack([se3.interpolate(poses[9], back, s)
+                                                  for s in np.linspace(0.2, 1.0, 6)])])
+    palm = np.concatenate([np.repeat(poses[9][None], 10, axis=0), truth[10:]])
+    tracker = make_tracker(TrackerConfig(), hand=hand_riding_with(palm))
+    observations = [textured_observation(T, t, empty_mask=t in HIDDEN) for t, T in enumerate(truth)]
+    results = track(tracker, observations[:15])
+    assert tracker.carry_ref is None
+    without_feature_consensus(tracker)
+    r = tracker.track(observations[15])
+    assert r.status == TrackStatus.RELOCALIZED
+    rot, trans = pose_errors(r.pose, truth[15], results[0].pose, truth[0])
+    assert rot < 2.0 and trans < 2.0, f"{rot:.2f} deg, {trans:.2f} mm"
 
 
 # -- ego-motion compensation ---------------------------------------------------------------------------------------
