@@ -292,15 +292,14 @@ class MemoryPoolTracker:
             # hypotheses the field recognises best. Only a view the field knows passes the checks (a symmetric
             # object, or one turned by about a tried angle while hidden). Tried beside the palm's prediction too:
             # a hand that let go while the object was lost still "carries" it.
-            recentered = self._turned_hypotheses(obs, self._recentered(obs))
-            # The last pose may have been off (a smooth surface sliding along itself before the loss), and the
-            # centroid's shift carries that offset: the unturned hypothesis is also placed where the field fits.
-            recentered += self._placed(obs, recentered[0]) if recentered else []
-            if carried is None:
-                # A hand may have picked the object up while it was hidden (the hand itself hides it): where the
-                # palm would have carried it, placed on the field. Judged by the re-localisation checks.
-                grasped = self._grasped(obs.index)
-                recentered += [] if grasped is None else self._placed(obs, grasped)
+            base = self._recentered(obs)
+            # Also placed where the field fits: the unturned pose (the last pose may have been off, a smooth surface
+            # sliding along itself before the loss, and the centroid's shift keeps that offset) and, without a
+            # carry, where the palm would have carried it (a hand may have picked the object up while it hid it).
+            # Judged by the re-localisation checks.
+            grasped = self._grasped(obs.index) if carried is None else None
+            recentered = self._turned_hypotheses(obs, base) + self._placed(
+                obs, [T for T in (base, grasped) if T is not None])
         if relocalizing and coarse.pose is None and carried is None and not recentered:
             return FrameResult(None, TrackStatus.REJECTED, matches=coarse.matches, reason="no_relocalization")
         if carried is not None and (gap > 1 or coarse.pose is None):
@@ -310,7 +309,7 @@ class MemoryPoolTracker:
         if carried is not None and (coarse.pose is None or not self._within_jump(coarse.pose, carried, 1)):
             starts.append(carried)
             if gap > 1 and coarse.pose is None:
-                starts += _shifted(carried, gates.reacquire_shift_mm) + self._placed(obs, carried)
+                starts += _shifted(carried, gates.reacquire_shift_mm) + self._placed(obs, [carried])
             if coarse.pose is None and not relocalizing:
                 starts.append(last)  # the hand may be letting go: the object stays where it was
         elif carried is None and not relocalizing and (
@@ -353,7 +352,7 @@ class MemoryPoolTracker:
             elif best is None or candidate.beats(best, gates.tie_inliers, gates.tie_residual):
                 best = candidate
         if (best is not None and jumped is not None and jumped.clearly_beats(best, gates.tie_inliers)
-                and pose_jump(jumped.solution.poses[0], predicted)[0] <= gates.jump_deg * gap):
+                and self._within_jump(jumped.solution.poses[0], predicted, gap, turn_only=True)):
             # The prediction is extrapolated from the track's own last poses: where those lagged behind a moving
             # object (a smooth surface sliding along itself), a start within the gate fits the frame worse than
             # the consensus beyond it. A shift is rejected only where the frame does not contradict the prediction;
@@ -507,16 +506,17 @@ class MemoryPoolTracker:
         order = np.argsort(-share, kind="stable")[: self.cfg.gates.reloc_hypotheses]
         return [base] + [poses[i] for i in order]
 
-    def _placed(self, obs: ObjectObservation, pose: np.ndarray) -> list[np.ndarray]:
-        """The (4,4) palm prediction `pose` with its translation searched on the field (relocalize.placed); empty
-        while the field is not ready."""
+    def _placed(self, obs: ObjectObservation, poses: list[np.ndarray]) -> list[np.ndarray]:
+        """The (4,4) `poses` with their translations searched on the field (relocalize.placed), with one subsample
+        of the frame's points; empty while the field is not ready."""
         gates = self.cfg.gates
-        if self.field is None or not self.field.ready:
+        if self.field is None or not self.field.ready or not poses:
             return []
         pts = obs.sampled_points()
         pts = pts[even_stride(len(pts), gates.reloc_search_points)]
-        return [relocalize.placed(self.field, pts, pose, self._surface_tol, 1e-3 * gates.reloc_search_mm,
-                                  tuple(1e-3 * s for s in gates.reloc_search_steps_mm))]
+        steps = tuple(1e-3 * s for s in gates.reloc_search_steps_mm)
+        return [relocalize.placed(self.field, pts, T, self._surface_tol, 1e-3 * gates.reloc_search_mm, steps)
+                for T in poses]
 
     @property
     def _surface_tol(self) -> float:
@@ -566,12 +566,14 @@ class MemoryPoolTracker:
             return solution.field_inliers
         return solution.geo_support
 
-    def _within_jump(self, pose: np.ndarray, predicted: np.ndarray | None, gap: int) -> bool:
-        """The pose-jump gate: at most jump_deg / jump_mm from the motion prediction per elapsed frame."""
+    def _within_jump(self, pose: np.ndarray, predicted: np.ndarray | None, gap: int, turn_only: bool = False
+                     ) -> bool:
+        """The pose-jump gate: at most jump_deg / jump_mm (turn_only: only the turn is judged) from the motion
+        prediction per elapsed frame."""
         if predicted is None:
             return True
         deg, mm = pose_jump(pose, predicted)
-        return deg <= self.cfg.gates.jump_deg * gap and mm <= self.cfg.gates.jump_mm * gap
+        return deg <= self.cfg.gates.jump_deg * gap and (turn_only or mm <= self.cfg.gates.jump_mm * gap)
 
     def _check(self, pose: np.ndarray, predicted: np.ndarray | None, residual: float, inliers: float, gap: int,
                relocalizing: bool) -> str:

@@ -454,7 +454,7 @@ def test_a_palm_prediction_is_placed_where_the_field_fits_the_frame(easy, poses)
     t = 12
     est = results[t].pose
     off = se3.make_pose(est[:3, :3], est[:3, 3] + np.array([0.025, -0.02, 0.025]))
-    (placed,) = tracker._placed(observations[t], off)
+    (placed,) = tracker._placed(observations[t], [off])
     np.testing.assert_allclose(placed[:3, :3], est[:3, :3])
     rot, trans = pose_errors(placed, poses[t], results[0].pose, poses[0])
     assert trans < 4.0, f"{trans:.2f} mm (start {1e3 * np.linalg.norm(off[:3, 3] - est[:3, 3]):.0f} mm off)"
