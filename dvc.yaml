@@ -70,6 +70,7 @@ stages:
         - ${item.path}
         - runs/${key}/ingest
         - runs/${key}/ego_motion
+        - runs/${key}/hand
         - stages/track_object.py
         - egoaero/object
         - egoaero/geometry

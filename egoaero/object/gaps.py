@@ -4,7 +4,8 @@ A hidden object either rests (still in the world: it moves in the image only wit
 (it moves rigidly with the palm). A hidden stretch is explained by one of these motions, or by a pick-up or a
 put-down inside it (rest, then carried from frame k; carried, then resting from frame k). Each explanation carries
 the pose at one end of the gap to the other end; the one that lands nearest the observed pose there is used if it
-lands within the tolerance, else plain interpolation (in the world frame: a resting object) up to `max_gap`
+lands within the tolerance (resting through the gap is no candidate where the object was seen moving with the palm
+on both sides of it), else plain interpolation (in the world frame: a resting object) up to `max_gap`
 frames. Every filled frame has status INTERPOLATED: nothing downstream mistakes it for an observation.
 
 The palm's motion comes from the hand estimator (`hand/estimates.npz`), which misses the hand often right where the
@@ -101,7 +102,12 @@ def fill_gaps(results: list[FrameResult], max_gap: int, hand: HandMotionPrior | 
             before = [f for f in reversed(observed[max(i - cfg.anchor_search, 0):i + 1]) if hand.has(f)]
             after = [f for f in observed[i + 1:i + 2 + cfg.anchor_search] if hand.has(f)]
             if before and after:
-                ex = _best_explanation(results, hand, head, before[0], a, b, after[0], cfg)
+                # Seen moving with the palm on both sides of the gap: a hand that let go, went away and came
+                # back to the same grasp is far less likely than the carry (a pour lifts the object and puts it
+                # back where it was, so resting through the gap may land as near as carrying it).
+                through = hand.carried(_track(results, observed[max(i - hand.cfg.window + 1, 0):i + 1])) and \
+                    hand.carried(_track(results, observed[i + 1:i + 1 + hand.cfg.window]))
+                ex = _best_explanation(results, hand, head, before[0], a, b, after[0], cfg, through)
         if ex is None and b - a <= max_gap + 1:
             # Plain interpolation in the world frame is following the resting explanation.
             ex = _Explanation([_Segment(REST, a, b)], hand, head)
@@ -110,6 +116,11 @@ def fill_gaps(results: list[FrameResult], max_gap: int, hand: HandMotionPrior | 
             out[t] = FrameResult(pose, TrackStatus.INTERPOLATED, r.residual_mm, r.inlier_ratio, 0.0, r.matches,
                                  r.reason)
     return out
+
+
+def _track(results: list[FrameResult], frames: list[int]) -> list[tuple[int, np.ndarray]]:
+    """(frame, pose) of observed frames, as HandMotionPrior.carried takes them."""
+    return [(f, pose) for f in frames if (pose := results[f].pose) is not None]
 
 
 def _explanations(hand: HandMotionPrior, head: HeadMotion, a_hand: int, a: int, b: int, b_hand: int
@@ -124,9 +135,10 @@ def _explanations(hand: HandMotionPrior, head: HeadMotion, a_hand: int, a: int, 
 
 
 def _best_explanation(results: list[FrameResult], hand: HandMotionPrior, head: HeadMotion, a_hand: int, a: int,
-                      b: int, b_hand: int, cfg: GapConfig) -> _Explanation | None:
+                      b: int, b_hand: int, cfg: GapConfig, carried_through: bool = False) -> _Explanation | None:
     """The explanation whose end lands nearest the observed pose there, or None when none lands within the
-    tolerance or resting through the gap lands nearer (that is the plain interpolation)."""
+    tolerance or resting through the gap lands nearer (that is the plain interpolation; not a candidate when
+    `carried_through`: the object was seen moving with the palm on both sides)."""
     def miss(ex: _Explanation) -> float:
         """How far the explanation lands from the observed end pose, deg + mm as the tracker's prior distance (inf:
         not within the tolerance). Rotation counts: a put-down 2 frames into a pour lands 4 mm nearer than the
@@ -141,7 +153,7 @@ def _best_explanation(results: list[FrameResult], hand: HandMotionPrior, head: H
 
     misses = [(miss(ex), n, ex) for n, ex in enumerate(_explanations(hand, head, a_hand, a, b, b_hand))]
     best, _, ex = min(misses, key=lambda m: m[:2])
-    if not np.isfinite(best) or miss(_Explanation([_Segment(REST, a, b)], hand, head)) < best:
+    if not np.isfinite(best) or (not carried_through and miss(_Explanation([_Segment(REST, a, b)], hand, head)) < best):
         return None
     return ex
 

@@ -1,6 +1,8 @@
 """Stage `track_object`: the object's 6-DoF trajectory without a CAD model (egoaero.object.tracker).
 
-Inputs: RGB-D and the object and hand masks (the given masks until a segmentation stage exists).
+Inputs: RGB-D and the object and hand masks (the given masks until a segmentation stage exists), the camera
+trajectory and table plane of stage ego_motion, and the depth-corrected hand of stage hand (the palm's motion
+prior).
 Outputs (egoaero.pipeline.outputs): poses, validity and status per frame, diagnostics, the keyframe memory pool
 and the fused object field and cloud for the reconstruction stage.
 """
@@ -78,17 +80,35 @@ def _camera_poses(ctx: StageContext, seq: Sequence) -> np.ndarray:
     return camera
 
 
+def _hand_prior(ctx: StageContext, seq: Sequence, cfg: TrackerConfig) -> HandMotionPrior | None:
+    """The palm's motion from stage hand's depth-corrected joints. Not the estimator's own joints: their depth
+    errs by centimetres from frame to frame, which the RGB-D correction removes (over 10-frame carries on the
+    synthetic hard sets, the palm lands the object 8-13 mm from where it went instead of 12-35 mm). Frames the
+    hand stage only interpolated across an estimator gap are no evidence of the palm's motion."""
+    if not cfg.hand_prior.enabled:
+        return None
+    instead = "or set tracker.hand_prior.enabled=false"
+    joints, valid, interpolated = (np.load(ctx.need(rel, instead)) for rel in (
+        outputs.HAND_JOINTS_AFTER, outputs.HAND_VALID, outputs.HAND_INTERPOLATED))
+    T = seq.num_frames
+    if joints.shape != (T, 21, 3) or valid.shape != (T,) or interpolated.shape != (T,):
+        raise SequenceError(ctx.run.root / outputs.HAND_JOINTS_AFTER,
+                            f"expected ({T}, 21, 3) joints and ({T},) valid and interpolated flags, got "
+                            f"{joints.shape}, {valid.shape} and {interpolated.shape}: rerun stage hand")
+    return HandMotionPrior(joints, valid.astype(bool) & ~interpolated.astype(bool), cfg.hand_prior)
+
+
 def track_sequence(seq: Sequence, cfg: TrackerConfig, progress: Callable[[int, int], None] | None = None,
-                   camera_poses: np.ndarray | None = None, table_normal: np.ndarray | None = None) -> TrackingOutput:
+                   camera_poses: np.ndarray | None = None, table_normal: np.ndarray | None = None,
+                   hand: HandMotionPrior | None = None) -> TrackingOutput:
     """Track the object through every frame of a sequence (needs masks/object; masks/hand is optional).
 
     camera_poses: (T,4,4) camera-to-world poses of stage ego_motion, metres: the motion prior then holds an object
     nobody moves still in the world rather than in the moving camera (None: a still head).
     table_normal: (3,) unit normal of stage ego_motion's table plane, world frame: re-localisation also tries turns
-    about it (None: camera axes only)."""
+    about it (None: camera axes only).
+    hand: the palm's motion prior (None: none; see _hand_prior)."""
     _require_masks(seq)
-    est = seq.hand_estimates() if cfg.hand_prior.enabled else None
-    hand = None if est is None else HandMotionPrior(est.joints, est.valid, cfg.hand_prior)
     tracker = make_tracker(cfg, hand, camera_poses, table_normal)
     results: list[FrameResult] = []
     seconds = {"read": 0.0, "observe": 0.0, "track": 0.0}
@@ -165,7 +185,7 @@ def _track_object(ctx: StageContext) -> dict[str, Any]:
         camera = _camera_poses(ctx, seq) if cfg.ego_motion else None
         plane = table_plane(ctx) if camera is not None else None
         out = track_sequence(seq, cfg, progress_printer("track_object"), camera,
-                             None if plane is None else plane.normal)
+                             None if plane is None else plane.normal, _hand_prior(ctx, seq, cfg))
     atomic_save_npy(ctx.output(outputs.OBJECT_POSES), out.poses)
     atomic_save_npy(ctx.output(outputs.OBJECT_VALID), out.valid)
     atomic_save_npy(ctx.output(outputs.OBJECT_STATUS), out.status)

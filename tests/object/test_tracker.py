@@ -314,6 +314,27 @@ def test_fill_gaps_blends_the_palm_paths_from_both_ends():
         np.testing.assert_allclose(out[t].pose, truth[t] @ se3.make_pose(np.eye(3), delta * t / 6), atol=1e-12)
 
 
+def test_fill_gaps_does_not_rest_an_object_carried_on_both_sides_of_the_gap():
+    """A pour: the object is lifted 10 cm while hidden and put back. Resting through the gap lands as near the
+    observed end pose (the palm misses it by 2 mm), but the object was seen moving with the palm before and after
+    the gap, so the palm is followed; seen still before it (a hand reaching for it), resting is kept."""
+    x = np.r_[0.0, 0.01, 0.02, 0.03, 0.06, 0.10, 0.13, 0.10, 0.06, 0.032, 0.022, 0.012, 0.002]
+    truth = np.stack([se3.make_pose(np.eye(3), [v, 0.0, 0.45]) for v in x])
+    seen = truth.copy()
+    seen[9:, 0, 3] -= 0.002  # the observed end sits where the object rested, 2 mm from where the palm brought it
+    results = [observed(seen[t]) if not 4 <= t <= 8 else lost() for t in range(13)]
+    out = fill_gaps(results, 30, hand=hand_riding_with(truth))
+    for t in range(4, 9):
+        assert pose_errors(out[t].pose, truth[t], truth[0], truth[0])[1] < 2.0
+    # The palm moves in before the gap while the object stands: not carried on both sides, resting lands nearer.
+    palm = truth.copy()
+    palm[:4, 0, 3] = np.r_[-0.03, -0.02, -0.01, 0.0] + x[3]
+    reaching = [observed(seen[3]) if t < 4 else r for t, r in enumerate(results)]
+    out = fill_gaps(reaching, 30, hand=hand_riding_with(palm))
+    for t in range(4, 9):
+        np.testing.assert_allclose(out[t].pose, seen[3], atol=1e-9)
+
+
 # -- the hand prior ------------------------------------------------------------------------------------------------
 
 def test_hand_prior_propagates_a_carried_pose_exactly():

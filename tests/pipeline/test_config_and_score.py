@@ -131,7 +131,9 @@ def test_track_object_needs_the_camera_poses_of_ego_motion_unless_told_not_to(ti
     np.save(run / outputs.CAMERA_POSES, np.tile(np.eye(4), (5, 1, 1)))
     with pytest.raises(SequenceError, match=r"expected \(6, 4, 4\) camera-to-world poses, got \(5, 4, 4\)"):
         run_stage("track_object", seq, run, compose())
-    record = run_stage("track_object", seq, run, compose(["tracker.ego_motion=false"]))
+    with pytest.raises(SequenceError, match=r"hand/joints.npy: missing: track_object needs the hand stage's output"):
+        run_stage("track_object", seq, run, compose(["tracker.ego_motion=false"]))
+    record = run_stage("track_object", seq, run, compose(["tracker.ego_motion=false", "tracker.hand_prior.enabled=false"]))
     assert record["status"]["lost"] == 6  # empty masks: every frame reported lost, none guessed
 
 

@@ -39,3 +39,38 @@ def test_bad_values_name_the_key():
     params["tracker"]["gates"]["reloc_turns_deg"] = [30, "x"]
     with pytest.raises(ConfigError, match="tracker.gates.reloc_turns_deg must be a list of numbers"):
         tracker_config(params)
+
+
+def test_the_palm_prior_comes_from_the_hand_stage_corrected_joints(tmp_path):
+    """Stage hand's depth-corrected joints drive the prior; frames it only interpolated are no evidence; a
+    missing or mis-shaped output names the file and what to do."""
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from egoaero.io import RunLayout, SequenceError
+    from egoaero.pipeline import outputs
+    from egoaero.pipeline.stage import StageContext
+    from egoaero.pipeline.track_object import _hand_prior
+
+    T = 6
+    seq = SimpleNamespace(num_frames=T)  # all _hand_prior asks of the sequence
+    run = tmp_path / "run"
+    ctx = StageContext(sequence=tmp_path, run=RunLayout(run), params=compose())
+    cfg = tracker_config(ctx.params)
+    with pytest.raises(SequenceError, match="hand/joints.npy.*needs the hand stage's output.*hand_prior.enabled=false"):
+        _hand_prior(ctx, seq, cfg)
+    (run / "hand").mkdir(parents=True)
+    joints = np.random.default_rng(0).normal(size=(T, 21, 3))
+    interpolated = np.zeros(T, bool)
+    interpolated[2] = True
+    np.save(run / outputs.HAND_JOINTS_AFTER, joints)
+    np.save(run / outputs.HAND_VALID, np.ones(T, bool))
+    np.save(run / outputs.HAND_INTERPOLATED, interpolated)
+    prior = _hand_prior(ctx, seq, cfg)
+    assert prior is not None and [prior.has(t) for t in range(T)] == [t != 2 for t in range(T)]
+    np.testing.assert_array_equal(prior.palm, joints[:, [0, 5, 9, 13, 17]])
+    np.save(run / outputs.HAND_VALID, np.ones(T - 1, bool))
+    with pytest.raises(SequenceError, match="hand/joints.npy.*rerun stage hand"):
+        _hand_prior(ctx, seq, cfg)
+    assert _hand_prior(ctx, seq, tracker_config(compose(["tracker.hand_prior.enabled=false"]))) is None
