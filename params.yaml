@@ -254,6 +254,7 @@ tracker:
     insert_min_feature_inliers: 8
   hand_prior:
     enabled: true
+    smooth_frames: 1
     window: 6
     carried_mm: 15.0
     carried_ratio: 0.35

@@ -95,8 +95,9 @@ gates:
   reloc_search_points: 150
   insert_min_inliers: 0.9
   insert_min_feature_inliers: 8   # feature matches to memory frames agreeing with the pose
-hand_prior:                # a grasped object follows the palm (hand/estimates.npz) across hidden stretches
+hand_prior:                # a grasped object follows the palm (stage hand's corrected joints) across hidden stretches
   enabled: true
+  smooth_frames: 1         # the palm's keypoints averaged over this many frames either side (estimator jitter)
   window: 6
   carried_mm: 15.0         # the object's origin within this of where the palm carried it ...
   carried_ratio: 0.35      # ... or within this share of the palm's travel

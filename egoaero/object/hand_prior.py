@@ -2,11 +2,12 @@
 
 While the hand carries the object, the object moves rigidly with the palm. Across a stretch where the object is
 hidden (the other forearm passing in front) or turns to views the memory pool has never seen, the palm's rigid
-motion from the hand estimator predicts where the object went — a starting point for the pose graph, never a
-result by itself: the frame is accepted only if its own depth agrees with the object field there.
+motion from the (depth-corrected) hand track predicts where the object went — a starting point for the pose
+graph, never a result by itself: the frame is accepted only if its own depth agrees with the object field there.
 
 The palm's rigid motion is the Kabsch fit between its five rigid keypoints (wrist and the four finger MCPs) at
-two frames, in the camera frame; a per-sequence depth bias of the estimator cancels in that relative motion.
+two frames, in the camera frame, each frame's keypoints averaged with its neighbours' (the estimator's jitter);
+a per-sequence depth bias of the estimator cancels in that relative motion.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ class HandPriorConfig:
     """conf/tracker/default.yaml `hand_prior`."""
 
     enabled: bool = True
+    smooth_frames: int = 1          # the palm's keypoints averaged over this many frames either side
     window: int = 6                 # recent tracked frames that must show the object moving with the palm
     carried_mm: float = 15.0        # ... its origin within this distance of where the palm carried it ...
     carried_ratio: float = 0.35     # ... or within this share of the palm's travel (the estimator's error grows
@@ -43,8 +45,9 @@ class HandMotionPrior:
             joints: (T,21,3) hand keypoints, camera frame, metres (MANO keypoint order).
             valid: (T,) bool frames where the estimator found the hand.
         """
-        self.palm = np.asarray(joints, float)[:, PALM_KEYPOINTS]
-        self.valid = np.asarray(valid, bool) & np.isfinite(self.palm).all(axis=(1, 2))
+        palm = np.asarray(joints, float)[:, PALM_KEYPOINTS]
+        self.valid = np.asarray(valid, bool) & np.isfinite(palm).all(axis=(1, 2))
+        self.palm = _smoothed(palm, self.valid, cfg.smooth_frames)
         self.cfg = cfg
 
     def has(self, frame: int) -> bool:
@@ -87,3 +90,24 @@ class HandMotionPrior:
         # reaching for a standing object moves past it by little more than the tolerance.
         stayed = float(np.linalg.norm(Ta[:3, 3] - Tb[:3, 3])) * 1e3
         return miss <= max(cfg.carried_mm, cfg.carried_ratio * palm_shift) and miss < stayed
+
+
+def _smoothed(palm: np.ndarray, valid: np.ndarray, half: int) -> np.ndarray:
+    """(T,5,3) palm keypoints, each valid frame's the mean over the valid frames within `half` frames of it.
+
+    A monocular estimator's root orientation jitters from frame to frame by degrees, independently of the hand's
+    real motion: the palm's motion between two single frames carries both frames' jitter, a lever arm away from
+    the object's origin. Averaging a few neighbours (the whole track is known: the stage runs offline) trades it
+    for a lag of a fraction of a frame's motion. Frames without a hand keep their (unused) values."""
+    if half <= 0:
+        return palm
+    T = len(palm)
+    filled = np.where(valid[:, None, None], palm, 0.0)
+    # Windowed sums of the keypoints and of the valid flags via cumulative sums: one pass, any window.
+    csum = np.concatenate([np.zeros((1,) + palm.shape[1:]), np.cumsum(filled, axis=0)])
+    ccount = np.concatenate([[0], np.cumsum(valid)])
+    lo, hi = np.clip(np.arange(T) - half, 0, T), np.clip(np.arange(T) + half + 1, 0, T)
+    count = (ccount[hi] - ccount[lo]).astype(float)
+    out = palm.copy()
+    out[valid] = (csum[hi] - csum[lo])[valid] / count[valid, None, None]
+    return out

@@ -251,12 +251,15 @@ def curved_motion(n: int) -> np.ndarray:
     return poses
 
 
-def hand_riding_with(poses: np.ndarray, valid: np.ndarray | None = None) -> HandMotionPrior:
-    """A hand track whose joints are fixed in the object frame (a rigid grasp), camera frame, metres."""
+def hand_riding_with(poses: np.ndarray, valid: np.ndarray | None = None, smooth_frames: int = 0
+                     ) -> HandMotionPrior:
+    """A hand track whose joints are fixed in the object frame (a rigid grasp), camera frame, metres. A noise-free
+    palm needs no smoothing (smooth_frames 0): its motion is then exactly the object's."""
     rng = np.random.default_rng(0)
     joints_obj = rng.normal(0.0, 0.04, (21, 3)) + [0.0, 0.06, 0.0]
     joints = np.stack([se3.transform_points(T, joints_obj) for T in poses])
-    return HandMotionPrior(joints, np.ones(len(poses), bool) if valid is None else valid, HandPriorConfig())
+    return HandMotionPrior(joints, np.ones(len(poses), bool) if valid is None else valid,
+                           HandPriorConfig(smooth_frames=smooth_frames))
 
 
 def test_fill_gaps_follows_the_palm_of_a_carrying_hand():
@@ -355,6 +358,32 @@ def test_hand_prior_propagates_a_carried_pose_exactly():
     assert gappy.motion(0, 4) is None and gappy.propagate(truth[0], 0, 4) is None
     assert gappy.motion(0, 7) is None  # outside the track
     assert len(PALM_KEYPOINTS) == 5 and PALM_KEYPOINTS[0] == 0
+
+
+def test_hand_prior_smoothing_averages_the_estimator_jitter_out_of_the_palm_motion():
+    """Each frame's palm jitters by a random turn of 4 deg about the wrist (a monocular estimator's root
+    orientation): averaging the keypoints over a frame either side shrinks the error of a 10-frame carry, and
+    a frame without a hand is left out of its neighbours' averages."""
+    truth = curved_motion(40)
+    rng = np.random.default_rng(3)
+    joints_obj = rng.normal(0.0, 0.04, (21, 3)) + [0.0, 0.06, 0.0]
+    wrist = joints_obj[0]
+    turns = so3.exp(rng.normal(0.0, np.radians(4.0), (len(truth), 3)))
+    jitter = [se3.make_pose(R, wrist - R @ wrist) for R in turns]  # turned about the wrist, not the object
+    joints = np.stack([se3.transform_points(T @ J, joints_obj) for T, J in zip(truth, jitter)])
+    valid = np.ones(len(truth), bool)
+
+    def carry_error(smooth_frames: int) -> float:
+        hand = HandMotionPrior(joints, valid, HandPriorConfig(smooth_frames=smooth_frames))
+        return float(np.mean([pose_errors(hand.propagate(truth[a], a, a + 10), truth[a + 10], truth[0], truth[0])[1]
+                              for a in range(1, 28)]))
+
+    assert carry_error(1) < 0.75 * carry_error(0)
+    valid[20] = False
+    joints[20] = 1e3  # a missed frame's zeros (or anything) must not leak into frames 19 and 21
+    hand = HandMotionPrior(joints, valid, HandPriorConfig(smooth_frames=1))
+    np.testing.assert_allclose(hand.palm[21], joints[21:23, list(PALM_KEYPOINTS)].mean(axis=0), atol=1e-12)
+    assert not hand.has(20)
 
 
 def test_hand_prior_carry_test_ignores_rotation_and_frames_without_a_hand():

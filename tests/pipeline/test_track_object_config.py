@@ -69,7 +69,9 @@ def test_the_palm_prior_comes_from_the_hand_stage_corrected_joints(tmp_path):
     np.save(run / outputs.HAND_INTERPOLATED, interpolated)
     prior = _hand_prior(ctx, seq, cfg)
     assert prior is not None and [prior.has(t) for t in range(T)] == [t != 2 for t in range(T)]
-    np.testing.assert_array_equal(prior.palm, joints[:, [0, 5, 9, 13, 17]])
+    unsmoothed = _hand_prior(ctx, seq, tracker_config(compose(["tracker.hand_prior.smooth_frames=0"])))
+    assert unsmoothed is not None
+    np.testing.assert_array_equal(unsmoothed.palm, joints[:, [0, 5, 9, 13, 17]])
     np.save(run / outputs.HAND_VALID, np.ones(T - 1, bool))
     with pytest.raises(SequenceError, match="hand/joints.npy.*rerun stage hand"):
         _hand_prior(ctx, seq, cfg)
