@@ -8,9 +8,9 @@ lands within the tolerance (resting through the gap is no candidate where the ob
 on both sides of it), else plain interpolation (in the world frame: a resting object) up to `max_gap`
 frames. Every filled frame has status INTERPOLATED: nothing downstream mistakes it for an observation.
 
-The palm's motion comes from the hand estimator (`hand/estimates.npz`), which misses the hand often right where the
-object reappears from behind an occluder; an end without a hand estimate is replaced by the nearest observed frame
-with one (at most `anchor_search` observed frames away).
+The palm's motion comes from the hand track (stage hand's depth-corrected joints). The estimator behind it often
+misses the hand right where the object reappears from behind an occluder; an end without a hand estimate is
+replaced by the nearest observed frame with one (at most `anchor_search` observed frames away).
 """
 
 from __future__ import annotations
@@ -105,8 +105,9 @@ def fill_gaps(results: list[FrameResult], max_gap: int, hand: HandMotionPrior | 
                 # Seen moving with the palm on both sides of the gap: a hand that let go, went away and came
                 # back to the same grasp is far less likely than the carry (a pour lifts the object and puts it
                 # back where it was, so resting through the gap may land as near as carrying it).
-                through = hand.carried(_track(results, observed[max(i - hand.cfg.window + 1, 0):i + 1])) and \
-                    hand.carried(_track(results, observed[i + 1:i + 1 + hand.cfg.window]))
+                window = hand.cfg.window
+                through = (hand.carried(_track(results, observed[max(i - window + 1, 0):i + 1]))
+                           and hand.carried(_track(results, observed[i + 1:i + 1 + window])))
                 ex = _best_explanation(results, hand, head, before[0], a, b, after[0], cfg, through)
         if ex is None and b - a <= max_gap + 1:
             # Plain interpolation in the world frame is following the resting explanation.

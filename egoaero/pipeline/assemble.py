@@ -13,6 +13,7 @@ from egoaero.io import Sequence, SequenceError
 from egoaero.io.demo import read_demo, write_demo
 from egoaero.pipeline import outputs
 from egoaero.pipeline.ego_motion import table_plane
+from egoaero.pipeline.hand import corrected_hand
 from egoaero.pipeline.stage import Stage, StageContext
 
 
@@ -24,9 +25,7 @@ def _assemble(ctx: StageContext) -> dict[str, Any]:
     cfg = assemble_config(ctx.params)
     seq = Sequence.open(ctx.sequence)
     hand_vertices = np.load(ctx.need(outputs.HAND_VERTICES))
-    hand_joints = np.load(ctx.need(outputs.HAND_JOINTS_AFTER))
-    hand_valid = np.load(ctx.need(outputs.HAND_VALID)).astype(bool)
-    hand_interpolated = np.load(ctx.need(outputs.HAND_INTERPOLATED)).astype(bool)
+    hand_joints, hand_valid, hand_interpolated = corrected_hand(ctx, seq.num_frames)
     with np.load(ctx.run.root / outputs.HAND_MESH) as mesh:
         faces, label, finger, chain = (mesh[k] for k in ("faces", "label", "finger", "chain_weight"))
         hand_model = str(mesh["model"])
@@ -34,7 +33,7 @@ def _assemble(ctx: StageContext) -> dict[str, Any]:
     object_poses = np.load(ctx.need(outputs.OBJECT_POSES))
     object_valid = np.load(ctx.need(outputs.OBJECT_VALID)).astype(bool)
     T = seq.num_frames
-    for name, a in (("hand", hand_joints), ("camera", camera), ("object", object_poses)):
+    for name, a in (("camera", camera), ("object", object_poses)):
         if len(a) != T:
             raise SequenceError(ctx.run.root, f"the {name} output has {len(a)} frames; the sequence has {T}")
     plane = table_plane(ctx)

@@ -135,6 +135,19 @@ def estimate_hand(seq: Sequence, cfg: HandConfig, progress: Callable[[int, int],
                       seconds={"provider": round(t1 - t0, 3), "depth_correction": round(t2 - t1, 3)})
 
 
+def corrected_hand(ctx: StageContext, T: int, instead: str = "") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Stage hand's outputs as later stages read them: joints (T,21,3) after the depth correction, camera frame,
+    metres; valid (T,) bool; interpolated (T,) bool. A missing file names the stage to run (or `instead`); arrays
+    of the wrong shape for a sequence of T frames are one SequenceError."""
+    joints, valid, interpolated = (np.load(ctx.need(rel, instead)) for rel in (
+        outputs.HAND_JOINTS_AFTER, outputs.HAND_VALID, outputs.HAND_INTERPOLATED))
+    if joints.shape != (T, 21, 3) or valid.shape != (T,) or interpolated.shape != (T,):
+        raise SequenceError(ctx.run.root / outputs.HAND_JOINTS_AFTER,
+                            f"expected ({T}, 21, 3) joints and ({T},) valid and interpolated flags, got "
+                            f"{joints.shape}, {valid.shape} and {interpolated.shape}: rerun stage hand")
+    return joints, valid.astype(bool), interpolated.astype(bool)
+
+
 def _hand(ctx: StageContext) -> dict[str, Any]:
     cfg = hand_config(ctx.params)
     check_provider(cfg)

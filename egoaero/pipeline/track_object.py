@@ -25,6 +25,7 @@ from egoaero.object.gaps import fill_gaps
 from egoaero.object.tracker import MemoryPoolTracker, TrackerConfig, make_tracker
 from egoaero.pipeline import outputs
 from egoaero.pipeline.ego_motion import table_plane
+from egoaero.pipeline.hand import corrected_hand
 from egoaero.pipeline.stage import Stage, StageContext
 
 
@@ -87,15 +88,8 @@ def _hand_prior(ctx: StageContext, seq: Sequence, cfg: TrackerConfig) -> HandMot
     hand stage only interpolated across an estimator gap are no evidence of the palm's motion."""
     if not cfg.hand_prior.enabled:
         return None
-    instead = "or set tracker.hand_prior.enabled=false"
-    joints, valid, interpolated = (np.load(ctx.need(rel, instead)) for rel in (
-        outputs.HAND_JOINTS_AFTER, outputs.HAND_VALID, outputs.HAND_INTERPOLATED))
-    T = seq.num_frames
-    if joints.shape != (T, 21, 3) or valid.shape != (T,) or interpolated.shape != (T,):
-        raise SequenceError(ctx.run.root / outputs.HAND_JOINTS_AFTER,
-                            f"expected ({T}, 21, 3) joints and ({T},) valid and interpolated flags, got "
-                            f"{joints.shape}, {valid.shape} and {interpolated.shape}: rerun stage hand")
-    return HandMotionPrior(joints, valid.astype(bool) & ~interpolated.astype(bool), cfg.hand_prior)
+    joints, valid, interpolated = corrected_hand(ctx, seq.num_frames, "or set tracker.hand_prior.enabled=false")
+    return HandMotionPrior(joints, valid & ~interpolated, cfg.hand_prior)
 
 
 def track_sequence(seq: Sequence, cfg: TrackerConfig, progress: Callable[[int, int], None] | None = None,
