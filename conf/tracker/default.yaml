@@ -100,9 +100,9 @@ hand_prior:                # a grasped object follows the palm (stage hand's cor
   smooth_frames: 1         # the palm's keypoints averaged over this many frames either side (estimator jitter)
   window: 6
   carried_mm: 15.0         # the object's origin within this of where the palm carried it ...
-  carried_ratio: 0.35      # ... or within this share of the palm's travel
+  carried_ratio: 0.35      # ... or within this share of how far the palm carried it (world frame)
   release_after: 2         # consecutive failed carry tests that end a carry
-  min_motion_mm: 10.0
+  min_motion_mm: 10.0      # the palm must carry the object's origin this far over the window
 icp:                       # the point-to-plane ICP baseline (tracker.method=icp)
   max_correspondence: 0.015
   iterations: 20

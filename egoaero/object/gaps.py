@@ -106,8 +106,8 @@ def fill_gaps(results: list[FrameResult], max_gap: int, hand: HandMotionPrior | 
                 # back to the same grasp is far less likely than the carry (a pour lifts the object and puts it
                 # back where it was, so resting through the gap may land as near as carrying it).
                 window = hand.cfg.window
-                through = (hand.carried(_track(results, observed[max(i - window + 1, 0):i + 1]))
-                           and hand.carried(_track(results, observed[i + 1:i + 1 + window])))
+                through = (bool(hand.carried(_track(results, observed[max(i - window + 1, 0):i + 1]), head))
+                           and bool(hand.carried(_track(results, observed[i + 1:i + 1 + window]), head)))
                 ex = _best_explanation(results, hand, head, before[0], a, b, after[0], cfg, through)
         if ex is None and b - a <= max_gap + 1:
             # Plain interpolation in the world frame is following the resting explanation.

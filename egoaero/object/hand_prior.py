@@ -18,6 +18,7 @@ import numpy as np
 
 from egoaero.geometry import se3
 from egoaero.geometry.align import kabsch
+from egoaero.object.motion import HeadMotion
 
 PALM_KEYPOINTS = (0, 5, 9, 13, 17)  # wrist, index/middle/ring/little MCP (MANO keypoint order)
 
@@ -30,10 +31,11 @@ class HandPriorConfig:
     smooth_frames: int = 1          # the palm's keypoints averaged over this many frames either side
     window: int = 6                 # recent tracked frames that must show the object moving with the palm
     carried_mm: float = 15.0        # ... its origin within this distance of where the palm carried it ...
-    carried_ratio: float = 0.35     # ... or within this share of the palm's travel (the estimator's error grows
-                                    # with the motion it measures)
+    carried_ratio: float = 0.35     # ... or within this share of how far the palm carried it (the estimator's
+                                    # error grows with the motion it measures)
     release_after: int = 2          # consecutive failed tests that end a carry (one noisy frame does not)
-    min_motion_mm: float = 10.0     # the palm must have moved this much over the window (else: not informative)
+    min_motion_mm: float = 10.0     # the palm must carry the object's origin this far through the world over the
+                                    # window (else: not informative)
 
 
 class HandMotionPrior:
@@ -67,29 +69,36 @@ class HandMotionPrior:
         M = self.motion(a, b)
         return None if M is None else M @ pose
 
-    def carried(self, history: list[tuple[int, np.ndarray]]) -> bool:
-        """Do the recent tracked (frame, object-to-camera pose) pairs show the object moving with the palm?
+    def carried(self, history: list[tuple[int, np.ndarray]], head: HeadMotion | None = None) -> bool | None:
+        """Do the recent tracked (frame, object-to-camera pose) pairs show the object moving with the palm? None
+        where they cannot tell: no hand at two of them, or a palm that would have carried the object by less than
+        min_motion_mm (a hand holding it still, as much as one resting beside it).
 
         Judged by where the palm carried the object's origin, not by its rotation: the rotation of a symmetric
-        or textureless object is what its own observations cannot tell, and where the hand is needed most."""
+        or textureless object is what its own observations cannot tell, and where the hand is needed most.
+        Motion is measured in the world (`head`: stage ego_motion's camera motion; None: a still head): seen from
+        a moving head, a hand reaching for a standing object moves with it, as does everything else in view."""
         cfg = self.cfg
         # The estimator misses the hand in short runs: judge by the recent frames that have it.
         recent = [(f, T) for f, T in history[-cfg.window:] if self.has(f)]
         if len(recent) < 2:
-            return False
+            return None
         (a, Ta), (b, Tb) = recent[0], recent[-1]
         M = self.motion(a, b)
         if M is None:
-            return False
-        palm_shift = float(np.linalg.norm(self.palm[b].mean(axis=0) - self.palm[a].mean(axis=0))) * 1e3
-        if palm_shift < cfg.min_motion_mm:
-            return False
-        pred = M @ Ta
-        miss = float(np.linalg.norm(pred[:3, 3] - Tb[:3, 3])) * 1e3
+            return None
+        still = (head or HeadMotion()).moved(Ta, a, b)[:3, 3]  # where the origin is seen had nobody moved it
+        pred = (M @ Ta)[:3, 3]
+        # How far the palm would have carried the origin through the world: its turn counts, the lever arm from
+        # the palm to the origin (a handle swung by the wrist moves farther than the palm does).
+        travel = float(np.linalg.norm(pred - still)) * 1e3
+        if travel < cfg.min_motion_mm:
+            return None
+        miss = float(np.linalg.norm(pred - Tb[:3, 3])) * 1e3
         # The palm must also explain the object's motion better than "it stayed where it was": a hand
         # reaching for a standing object moves past it by little more than the tolerance.
-        stayed = float(np.linalg.norm(Ta[:3, 3] - Tb[:3, 3])) * 1e3
-        return miss <= max(cfg.carried_mm, cfg.carried_ratio * palm_shift) and miss < stayed
+        stayed = float(np.linalg.norm(still - Tb[:3, 3])) * 1e3
+        return miss <= max(cfg.carried_mm, cfg.carried_ratio * travel) and miss < stayed
 
 
 def _smoothed(palm: np.ndarray, valid: np.ndarray, half: int) -> np.ndarray:

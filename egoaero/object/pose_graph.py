@@ -203,6 +203,8 @@ class PoseGraph:
         atlas = _Atlas(nodes)
         sampled = [n.obs.sampled_points() for n in nodes]
         sampled_n = [n.obs.sampled_normals() for n in nodes]
+        # The unary terms cannot move a fixed node: its rows would only cost time.
+        free_sampled = [s if f else s[:0] for s, f in zip(sampled, free)]
         geo = self._geo_rows_setup(geo_pairs, sampled, sampled_n)
         geo_current = self._geo_rows_setup([(i, j) for i, j in geo_pairs if i == 0], sampled, sampled_n)
         feat = self._feat_setup(edges)
@@ -216,8 +218,8 @@ class PoseGraph:
             cost = 0.0
             terms = [(cfg.weights.feat, self._feat_rows(poses, feat)),
                      (cfg.weights.geo, self._geo_rows(poses, atlas, geo)[0]),
-                     (cfg.weights.sdf, self._sdf_rows(poses, sampled, field) if use_sdf else None),
-                     (cfg.weights.mask, self._mask_rows(poses, atlas, model_points) if use_mask else None)]
+                     (cfg.weights.sdf, self._sdf_rows(poses, free_sampled, field) if use_sdf else None),
+                     (cfg.weights.mask, self._mask_rows(poses, atlas, model_points, free) if use_mask else None)]
             for lam, rows in terms:
                 if rows is not None and rows.r.size:
                     cost += self._accumulate(H, g, rows, lam / rows.r.size)
@@ -348,14 +350,15 @@ class PoseGraph:
         sw = np.sqrt(self._kernel.weight(r))
         return _Rows(r * sw, J * sw[:, None], node[keep])
 
-    def _mask_rows(self, poses: np.ndarray, atlas: _Atlas, model: np.ndarray) -> _Rows | None:
+    def _mask_rows(self, poses: np.ndarray, atlas: _Atlas, model: np.ndarray, free: np.ndarray) -> _Rows | None:
         """E_mask: the projected model must fall on the silhouette: residual = distance (px) from the projection to
         the nearest object-or-hand pixel, zero inside. Points projecting outside the crop carry no residual.
 
-        All nodes at once: the model (P,3) canonical frame in every node's camera, node-major rows."""
-        N, P = poses.shape[0], model.shape[0]
-        q = (np.einsum("nab,pb->npa", poses[:, :3, :3], model) + poses[:, None, :3, 3]).reshape(-1, 3)
-        node = np.repeat(np.arange(N), P)
+        All `free` (N,) bool nodes at once: the model (P,3) canonical frame in each one's camera, node-major rows."""
+        nodes = np.flatnonzero(free)
+        N, P = nodes.size, model.shape[0]
+        q = (np.einsum("nab,pb->npa", poses[nodes, :3, :3], model) + poses[nodes, None, :3, 3]).reshape(-1, 3)
+        node = np.repeat(nodes, P)
         u, v, inside = atlas.pixel(node, q)
         inside &= ~atlas.empty[node]
         flat = atlas.flat_index(node, u, v, inside)

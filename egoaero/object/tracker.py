@@ -162,10 +162,16 @@ class _Candidate:
     inliers: float       # share of the frame's points on the model
     agreeing: int        # feature matches to memory frames that land on their keyframe's point at this pose
     motion: float        # deg + mm from the prior (palm-carried or last pose)
+    palm: bool | None = None  # its rotation within the jump gate of the palm's prediction (None: no carry)
 
     def beats(self, other: _Candidate, tie: float, tie_residual: float) -> bool:
         if abs(self.inliers - other.inliers) > tie:
             return self.inliers > other.inliers
+        if self.palm is not None and other.palm is not None and self.palm != other.palm:
+            # Equal fits, one where the carrying palm turned the object: its residual is no evidence against it.
+            # E_geo's RMS counts only points a memory frame associates: after a hidden turn the true, half-new
+            # view has fewer and looser ones than the unturned view of a symmetric body the pool knows well.
+            return self.palm
         if max(self.residual, other.residual) > tie_residual * min(self.residual, other.residual):
             return self.residual < other.residual
         if self.agreeing != other.agreeing:
@@ -244,6 +250,7 @@ class MemoryPoolTracker:
         self.table_normal = None if table_normal is None else np.asarray(table_normal, float)
         self.hand = hand
         self.history: list[tuple[int, np.ndarray]] = []  # recent observed (frame, pose), bounded
+        self.seen: list[tuple[int, np.ndarray]] = []  # ... and (frame, pose at the visible object's centroid)
         self.carry_ref: tuple[int, np.ndarray] | None = None  # (frame, pose) where the hand started carrying
         self._carry_tested = -1      # last tracked frame the carry test has seen
         self._carry_failures = 0     # consecutive failed carry tests while carrying
@@ -345,7 +352,8 @@ class MemoryPoolTracker:
             ahead = last if predicted is None else predicted
             prior = carried if carried is not None else se3.make_pose(last[:3, :3], ahead[:3, 3])
             candidate = _Candidate(memory, solution, residual, inliers, self._agreement(feats, pose, references)[0],
-                                   sum(pose_jump(pose, prior)))
+                                   sum(pose_jump(pose, prior)),
+                                   None if carried is None else pose_jump(pose, carried)[0] <= gates.jump_deg)
             if reason:
                 if jumped is None or candidate.beats(jumped, gates.tie_inliers, gates.tie_residual):
                     jumped = candidate
@@ -374,7 +382,7 @@ class MemoryPoolTracker:
                                                                                                  references):
                 self._remember(obs, feats, pose)
         status = TrackStatus.RELOCALIZED if relocalizing else TrackStatus.TRACKED
-        self._observed(obs.index, pose)
+        self._observed(obs.index, pose, obs.centroid())
         self.prev = (obs, pose)
         return FrameResult(pose, status, residual, inliers, confidence=self._confidence(residual, inliers),
                            matches=coarse.matches)
@@ -394,7 +402,7 @@ class MemoryPoolTracker:
         self.field = TSDFVolume.around(center, extent, fcfg.voxel_size, fcfg.truncation, max_dims=fcfg.max_dims)
         feats = self.matcher.extract(obs)
         self._remember(obs, feats, pose, force=True)
-        self._observed(obs.index, pose)
+        self._observed(obs.index, pose, obs.centroid())
         self.prev = (obs, pose)
         return FrameResult(pose, TrackStatus.INITIALIZED, 0.0, 1.0, confidence=1.0, matches=len(feats))
 
@@ -470,9 +478,14 @@ class MemoryPoolTracker:
         agree, total = self._agreement(feats, pose, references)
         return agree >= min(self.cfg.gates.insert_min_feature_inliers, int(np.ceil(0.5 * total)))
 
-    def _observed(self, frame: int, pose: np.ndarray) -> None:
+    def _observed(self, frame: int, pose: np.ndarray, centroid: np.ndarray | None = None) -> None:
+        """Record a tracked frame's (4,4) object-to-camera pose and its visible object's (3,) camera-frame centroid
+        (None: the pose's origin)."""
         self.motion.update(frame, pose)
-        self.history = (self.history + [(frame, pose)])[-(self.cfg.hand_prior.window + 1):]
+        keep = self.cfg.hand_prior.window + 1
+        self.history = (self.history + [(frame, pose)])[-keep:]
+        seen = se3.make_pose(np.eye(3), pose[:3, 3] if centroid is None else centroid)
+        self.seen = (self.seen + [(frame, seen)])[-keep:]
 
     def _recentered(self, obs: ObjectObservation) -> np.ndarray | None:
         """The last pose shifted by how far the visible object's centroid moved since the last tracked frame."""
@@ -533,11 +546,17 @@ class MemoryPoolTracker:
             return None
         if self.history[-1][0] != self._carry_tested:  # a new tracked frame: test again (hysteresis on release)
             self._carry_tested = self.history[-1][0]
-            if self.hand.carried(self.history):
+            # Judged on the tracked origins and on the visible object's centroids: the first lag a lift along a
+            # direction the dense terms cannot see (a bottle raised along its axis stays put in its track), the
+            # second shift when an occluder covers part of the object; either showing the carry is enough.
+            verdicts = [self.hand.carried(track, self.motion.head) for track in (self.history, self.seen)]
+            carried = True if True in verdicts else (False if False in verdicts else None)
+            if carried:
                 self._carry_failures = 0
                 if self.carry_ref is None:
                     self.carry_ref = self.history[-1]
-            elif self.carry_ref is not None:
+            elif carried is not None and self.carry_ref is not None:
+                # A palm pausing with the object in it says nothing either way: only a contradiction releases.
                 self._carry_failures += 1
                 if self._carry_failures >= self.cfg.hand_prior.release_after:
                     self.carry_ref, self._carry_failures = None, 0

@@ -185,7 +185,7 @@ def test_mask_rows_jacobian_matches_finite_differences():
     model = se3.transform_points(se3.inverse(T), q)
     poses = T[None]
     graph = PoseGraph(L2)
-    rows = graph._mask_rows(poses, _Atlas([GraphNode(obs, T)]), model)
+    rows = graph._mask_rows(poses, _Atlas([GraphNode(obs, T)]), model, np.ones(1, bool))
     assert rows.r.size == u.size and np.all(rows.r > 0)
     np.testing.assert_allclose(rows.r, dist[np.round(v).astype(int), np.round(u).astype(int)] / L2.mask_scale_px)
 
@@ -214,7 +214,7 @@ def test_mask_rows_skip_points_inside_the_silhouette_and_outside_the_crop():
     # Pixels (20, 70) and (80, 10) are inside the L; (90, 70) outside it; (500, 50) outside the crop.
     uv = np.array([[20.0, 70.0], [80.0, 10.0], [90.0, 70.0], [500.0, 50.0]])
     model = np.stack([(uv[:, 0] - 60) / 600 * 0.4, (uv[:, 1] - 50) / 600 * 0.4, np.zeros(4)], axis=1)
-    rows = PoseGraph(L2)._mask_rows(T[None], _Atlas([GraphNode(obs, T)]), model)
+    rows = PoseGraph(L2)._mask_rows(T[None], _Atlas([GraphNode(obs, T)]), model, np.ones(1, bool))
     # One residual row, padded with zero rows to the number of projected model points (the term's normaliser).
     assert rows.r.size == 4
     assert rows.r[0] > 0 and np.all(rows.r[1:] == 0) and np.all(rows.Ja[1:] == 0)

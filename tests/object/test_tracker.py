@@ -11,6 +11,7 @@ from test_coarse import textured_observation
 from egoaero.geometry import se3, so3
 from egoaero.object.hand_prior import PALM_KEYPOINTS, HandMotionPrior, HandPriorConfig
 from egoaero.object.observation import canonical_pose
+from egoaero.object.motion import HeadMotion
 from egoaero.object.result import FrameResult, TrackStatus
 from egoaero.object.gaps import fill_gaps
 from egoaero.object.tracker import FrameToFrameTracker, IcpBaseline, MemoryPoolTracker, TrackerConfig, \
@@ -350,7 +351,7 @@ def test_hand_prior_propagates_a_carried_pose_exactly():
     assert not hand.carried([(t, truth[0]) for t in range(7)])
     # A palm that barely moves says nothing (min_motion_mm), even when the object follows it.
     slow = np.stack([se3.interpolate(truth[0], truth[1], s) for s in np.linspace(0.0, 0.02, 7)])
-    assert not hand_riding_with(slow).carried([(t, slow[t]) for t in range(7)])
+    assert hand_riding_with(slow).carried([(t, slow[t]) for t in range(7)]) is None
     # No hand in a frame: no motion, no propagation.
     valid = np.ones(7, bool)
     valid[4] = False
@@ -395,14 +396,76 @@ def test_hand_prior_carry_test_ignores_rotation_and_frames_without_a_hand():
     valid = np.ones(7, bool)
     valid[:2] = False
     assert hand_riding_with(truth, valid).carried([(t, truth[t]) for t in range(7)])
-    # The tolerance grows with the palm's travel over the window (frames 1-6): 0.35 of it, at least carried_mm.
+    # The tolerance grows with how far the palm carried the origin over the window (frames 1-6): 0.35 of it, at
+    # least carried_mm.
     hand = hand_riding_with(truth)
-    travel = 1e3 * np.linalg.norm(hand.palm[6].mean(axis=0) - hand.palm[1].mean(axis=0))
+    travel = 1e3 * np.linalg.norm(truth[6, :3, 3] - truth[1, :3, 3])
     assert 0.35 * travel > 15.0
     off = np.array([0.0, 0.0, 1.0]) * 1e-3 * 0.35 * travel
     near = [(t, truth[t]) for t in range(6)] + [(6, se3.make_pose(truth[6, :3, :3], truth[6, :3, 3] + 0.9 * off))]
     far = [(t, truth[t]) for t in range(6)] + [(6, se3.make_pose(truth[6, :3, :3], truth[6, :3, 3] + 1.1 * off))]
     assert hand.carried(near) and not hand.carried(far)
+
+
+def test_hand_prior_carry_test_measures_motion_in_the_world_not_in_the_moving_camera():
+    """The head pans 2 cm per frame while a hand reaches 2 mm per frame towards an object standing on the table.
+    In the camera frame the palm and the object move together (everything in view does); in the world only the
+    palm moves: not carried. A hand that does carry the object while the head pans still is."""
+    n = 7
+    camera = np.stack([se3.make_pose(so3.exp(np.array([0.0, 0.01 * t, 0.0])), [0.02 * t, 0.0, 0.0])
+                       for t in range(n)])  # camera-to-world
+    standing = se3.make_pose(np.eye(3), [0.0, 0.0, 0.45])  # object-to-world
+    seen = np.stack([se3.inverse(C) @ standing for C in camera])  # object-to-camera
+    reach = np.stack([se3.make_pose(np.eye(3), [0.002 * t, 0.0, 0.0]) for t in range(n)])
+    palm_seen = np.stack([se3.inverse(C) @ R @ standing for C, R in zip(camera, reach)])
+    hand, head = hand_riding_with(palm_seen), HeadMotion(camera)
+    history = [(t, seen[t]) for t in range(n)]
+    assert hand.carried(history)  # what the camera-frame test concluded
+    assert not hand.carried(history, head)
+    lifted = np.stack([se3.inverse(C) @ se3.make_pose(np.eye(3), [0.0, -0.01 * t, 0.45])
+                       for t, C in enumerate(camera)])
+    assert hand_riding_with(lifted).carried([(t, lifted[t]) for t in range(n)], head)
+    # A wrist turning about itself swings a handle held 10 cm away: the palm's keypoints barely move, the
+    # handle's origin travels 5 cm. The palm's turn is what carried it.
+    pivot = np.array([0.0, 0.0, 0.45])
+    swing = np.stack([se3.make_pose(so3.exp(np.array([0.0, 0.0, 0.1 * t])), pivot - so3.exp(
+        np.array([0.0, 0.0, 0.1 * t])) @ pivot) for t in range(n)])  # turns about the pivot
+    handle = np.stack([S @ se3.make_pose(np.eye(3), pivot + [0.1, 0.0, 0.0]) for S in swing])
+    joints_local = np.random.default_rng(1).normal(0.0, 0.01, (21, 3)) + pivot  # the palm, around the pivot
+    joints = np.stack([se3.transform_points(S, joints_local) for S in swing])
+    palm = HandMotionPrior(joints, np.ones(n, bool), HandPriorConfig(smooth_frames=0))
+    assert 1e3 * np.linalg.norm(palm.palm[6].mean(axis=0) - palm.palm[1].mean(axis=0)) < 10.0
+    assert palm.carried([(t, handle[t]) for t in range(n)])
+
+
+def test_a_palm_pausing_with_the_object_keeps_the_carry_and_one_leaving_it_releases_it():
+    """Carried for 7 frames, then held still for 6 (the hand pauses before turning it): the pause tells nothing,
+    so the carry holds. Then the palm moves on while the object stays: released after release_after frames."""
+    moving = curved_motion(7)
+    truth = np.concatenate([moving, np.repeat(moving[-1:], 6, axis=0)])
+    palm = np.concatenate([truth, np.stack([se3.make_pose(np.eye(3), [0.02 * k, 0.0, 0.0]) @ truth[-1]
+                                            for k in range(1, 5)])])
+    tracker = make_tracker(TrackerConfig(), hand=hand_riding_with(palm))
+    carrying = []
+    for t in range(len(palm)):
+        tracker._observed(t, truth[min(t, len(truth) - 1)])
+        carrying.append(tracker._hand_prediction(t + 1) is not None)
+    assert not carrying[0] and all(carrying[6:13])
+    assert not carrying[-1]
+
+
+def test_a_lift_the_track_lags_behind_is_noticed_by_the_visible_centroid():
+    """A bottle raised along its axis: the dense terms cannot see the slide, so its tracked pose stays put while
+    the palm lifts it 2 cm a frame; the visible object's centroid rises with the palm, and that shows the carry."""
+    truth = curved_motion(7)
+    tracker = make_tracker(TrackerConfig(), hand=hand_riding_with(truth))
+    for t in range(7):
+        tracker._observed(t, truth[0], centroid=truth[t, :3, 3] + [0.0, 0.01, 0.0])
+    assert tracker._hand_prediction(6) is not None
+    lagging = make_tracker(TrackerConfig(), hand=hand_riding_with(truth))
+    for t in range(7):
+        lagging._observed(t, truth[0])
+    assert lagging._hand_prediction(6) is None
 
 
 def test_candidates_prefer_the_fit_then_the_residual_then_the_features_then_the_smallest_motion():
@@ -422,6 +485,14 @@ def test_candidates_prefer_the_fit_then_the_residual_then_the_features_then_the_
                                                        tie_residual=1.25)
     assert not cand(0.99, False, 5.0, residual=1.2).beats(cand(1.0, False, 1.0, residual=1.4), tie=0.03,
                                                            tie_residual=1.25)
+    # Equal fits while a palm carries the object: the one the palm turned it to wins over a tighter residual;
+    # more inliers still win.
+    def carried(inliers: float, residual: float, palm: bool) -> _Candidate:
+        return _Candidate([], None, residual, inliers, 0, 1.0, palm)  # type: ignore[arg-type]
+
+    assert carried(0.99, 1.4, True).beats(carried(0.98, 1.0, False), tie=0.03, tie_residual=1.25)
+    assert not carried(0.99, 1.0, False).beats(carried(0.98, 1.4, True), tie=0.03, tie_residual=1.25)
+    assert carried(0.99, 1.0, False).beats(carried(0.95, 1.4, True), tie=0.03, tie_residual=1.25)
     # Beyond the jump gate a fit must be clearly better: more inliers by more than the tie, no higher residual.
     assert cand(0.99, False, 50.0, residual=1.8).clearly_beats(cand(0.95, True, 0.0, residual=2.1), tie=0.03)
     assert not cand(0.97, False, 50.0, residual=1.8).clearly_beats(cand(0.95, True, 0.0, residual=2.1), tie=0.03)
