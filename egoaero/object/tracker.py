@@ -351,9 +351,9 @@ class MemoryPoolTracker:
             # object's linear velocity is real, and the last position would make a symmetric one lag behind.
             ahead = last if predicted is None else predicted
             prior = carried if carried is not None else se3.make_pose(last[:3, :3], ahead[:3, 3])
+            turn, shift = pose_jump(pose, prior)  # the prior is the palm's prediction whenever there is one
             candidate = _Candidate(memory, solution, residual, inliers, self._agreement(feats, pose, references)[0],
-                                   sum(pose_jump(pose, prior)),
-                                   None if carried is None else pose_jump(pose, carried)[0] <= gates.jump_deg)
+                                   turn + shift, None if carried is None else turn <= gates.jump_deg)
             if reason:
                 if jumped is None or candidate.beats(jumped, gates.tie_inliers, gates.tie_residual):
                     jumped = candidate
