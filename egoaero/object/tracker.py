@@ -307,6 +307,10 @@ class MemoryPoolTracker:
             grasped = self._grasped(obs.index) if carried is None else None
             recentered = self._turned_hypotheses(obs, base) + self._placed(
                 obs, [T for T in (base, grasped) if T is not None])
+            if grasped is not None:
+                # As it is, too: where the field knows little of the view the object was turned to, the search
+                # can slide a right palm prediction onto a wrong surface.
+                recentered.append(grasped)
         if relocalizing and coarse.pose is None and carried is None and not recentered:
             return FrameResult(None, TrackStatus.REJECTED, matches=coarse.matches, reason="no_relocalization")
         if carried is not None and (gap > 1 or coarse.pose is None):

@@ -615,10 +615,10 @@ def test_a_relocalization_without_features_places_a_last_pose_that_was_off(poses
 
 
 
-def test_a_hand_that_picked_the_object_up_while_it_was_hidden_relocalizes_it(poses):
-    """The palm stood still while the object moved by itself (no carry), then grasped the hidden object and turned
-    it 65 deg: back from the loss without a feature consensus, the last pose carried by the palm's motion is
-    tried and wins."""
+def picked_up_while_hidden(poses: np.ndarray) -> tuple[np.ndarray, MemoryPoolTracker, list, list]:
+    """The object moves by itself past a still palm (no carry) for 10 frames, then the palm grasps it while it is
+    hidden (HIDDEN) and turns it 65 deg about a direction near the viewing ray. Returns the (16,4,4) true poses,
+    the tracker after frame 14 with no feature consensus from then on, the observations and the results."""
     view = poses[9][:3, :3].T @ np.array([0.3, 0.0, 1.0]) / np.hypot(0.3, 1.0)  # object frame, near the viewing ray
     back = poses[9] @ se3.make_pose(so3.exp(np.radians(65.0) * view), np.zeros(3))
     truth = np.concatenate([poses[:10], np.stack([se3.interpolate(poses[9], back, s)
@@ -627,8 +627,28 @@ def test_a_hand_that_picked_the_object_up_while_it_was_hidden_relocalizes_it(pos
     tracker = make_tracker(TrackerConfig(), hand=hand_riding_with(palm))
     observations = [textured_observation(T, t, empty_mask=t in HIDDEN) for t, T in enumerate(truth)]
     results = track(tracker, observations[:15])
-    assert tracker.carry_ref is None
     without_feature_consensus(tracker)
+    return truth, tracker, observations, results
+
+
+def test_a_hand_that_picked_the_object_up_while_it_was_hidden_relocalizes_it(poses):
+    """The palm stood still while the object moved by itself (no carry), then grasped the hidden object and turned
+    it 65 deg: back from the loss without a feature consensus, the last pose carried by the palm's motion is
+    tried and wins."""
+    truth, tracker, observations, results = picked_up_while_hidden(poses)
+    assert tracker.carry_ref is None
+    r = tracker.track(observations[15])
+    assert r.status == TrackStatus.RELOCALIZED
+    rot, trans = pose_errors(r.pose, truth[15], results[0].pose, truth[0])
+    assert rot < 2.0 and trans < 2.0, f"{rot:.2f} deg, {trans:.2f} mm"
+
+
+def test_the_palm_prediction_is_tried_as_it_is_when_the_translation_search_slides_it_away(poses):
+    """As above, but the translation search puts the palm's prediction 4 cm off (where the field knows little of
+    the view the object was turned to, another surface fits more of the frame): the prediction itself, right to
+    a few mm, is tried too and wins."""
+    truth, tracker, observations, results = picked_up_while_hidden(poses)
+    tracker._placed = lambda obs, found: [se3.make_pose(T[:3, :3], T[:3, 3] + [0.04, 0.0, 0.0]) for T in found]
     r = tracker.track(observations[15])
     assert r.status == TrackStatus.RELOCALIZED
     rot, trans = pose_errors(r.pose, truth[15], results[0].pose, truth[0])
