@@ -205,6 +205,7 @@ tracker:
     iterations: 6
     memory_stride: 2
     damping: 0.0001
+    featureless_rotation_prior: 30.0
     max_step_deg: 10.0
     max_step_mm: 20.0
     stop_deg: 0.01
@@ -237,6 +238,7 @@ tracker:
     - 135.0
     - 180.0
     reloc_hypotheses: 2
+    rest_mm: 3.0
     still_deg: 1.0
     still_mm: 2.0
     recheck_deg: 5.0

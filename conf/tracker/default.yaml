@@ -55,6 +55,7 @@ pose_graph:
   iterations: 6
   memory_stride: 2
   damping: 1.0e-4
+  featureless_rotation_prior: 30.0  # a resting object without a feature consensus: its rotation held this much firmer
   max_step_deg: 10.0
   max_step_mm: 20.0
   stop_deg: 0.01
@@ -83,6 +84,7 @@ gates:
   reloc_after_frames: 3
   reloc_turns_deg: [45.0, 90.0, 135.0, 180.0]  # re-localisation without features or hand: turns about
   reloc_hypotheses: 2                          # each camera axis, the best 2 (by the field) optimised
+  rest_mm: 3.0             # the tracked origin still in the world within this and no carry: resting
   still_deg: 1.0
   still_mm: 2.0
   recheck_deg: 5.0                # a feature consensus this far from the motion prediction is checked

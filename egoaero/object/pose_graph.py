@@ -58,6 +58,11 @@ class PoseGraphConfig:
     iterations: int = 6
     memory_stride: int = 2         # E_geo between two memory frames uses every n-th sampled point
     damping: float = 1e-4          # Levenberg-style diagonal damping of the (Jacobi-scaled) normal equations
+    # Without a feature consensus a frame's rotation rests on the dense terms alone, which about a (nearly)
+    # symmetric shape's axes fit depth noise and the field's own errors; each frame's fit is the next one's
+    # start, so a textureless ball standing still turned 8 deg in 30 frames. For a resting object (the tracker's
+    # gates.rest_mm) the start's rotation is then held this many times firmer.
+    featureless_rotation_prior: float = 30.0
     max_step_deg: float = 10.0     # per-iteration step clamp: guards Gauss-Newton against a bad linearisation
     max_step_mm: float = 20.0
     stop_deg: float = 0.01
@@ -72,11 +77,14 @@ class GraphNode:
         obs: the frame's object observation (crop).
         pose: (4,4) object-to-camera initial pose: the coarse pose T̃_t for the current frame, T_k^old for memory.
         fixed: the node's pose is held constant (the frame defining the canonical frame).
+        rotation_prior: factor on the weight of E_pose's rotation rows for this node (how much firmer its
+            initial rotation is held than λ_p says).
     """
 
     obs: ObjectObservation
     pose: np.ndarray
     fixed: bool = False
+    rotation_prior: float = 1.0
 
 
 @dataclass
@@ -199,6 +207,7 @@ class PoseGraph:
         N = len(nodes)
         poses = np.stack([n.pose for n in nodes]).astype(float)
         anchors = poses.copy()
+        firm = np.array([n.rotation_prior for n in nodes], float)
         free = np.array([not n.fixed for n in nodes])
         atlas = _Atlas(nodes)
         sampled = [n.obs.sampled_points() for n in nodes]
@@ -223,7 +232,7 @@ class PoseGraph:
             for lam, rows in terms:
                 if rows is not None and rows.r.size:
                     cost += self._accumulate(H, g, rows, lam / rows.r.size)
-            cost += self._accumulate(H, g, self._pose_rows(poses, anchors), cfg.weights.pose)
+            cost += self._accumulate(H, g, self._pose_rows(poses, anchors, firm), cfg.weights.pose)
             idx = np.flatnonzero(np.repeat(free, 6))
             if idx.size == 0:
                 break
@@ -386,15 +395,19 @@ class PoseGraph:
                      np.concatenate([J * sw[:, None], np.zeros((pad, 6))]),
                      np.concatenate([no, np.zeros(pad, np.int64)]))
 
-    def _pose_rows(self, poses: np.ndarray, anchors: np.ndarray) -> _Rows:
-        """E_pose: ||log(T̄_i^-1 T_i)||² with the translation and rotation parts divided by their scales."""
+    def _pose_rows(self, poses: np.ndarray, anchors: np.ndarray, firm: np.ndarray) -> _Rows:
+        """E_pose: ||log(T̄_i^-1 T_i)||² with the translation and rotation parts divided by their scales, the
+        rotation part's weight multiplied by the (N,) factors `firm`."""
         cfg = self.cfg
         N = poses.shape[0]
         xi = se3.log(se3.inverse(anchors) @ poses)
         scale = np.concatenate([np.full(3, cfg.pose_scale_mm * 1e-3), np.full(3, np.radians(cfg.pose_scale_deg))])
+        scale = np.broadcast_to(scale, (N, 6)).copy()
+        scale[:, 3:] /= np.sqrt(firm)[:, None]
+        xi = xi / scale
         # T̄^-1 exp(δξ^) T = T̄^-1 T exp((Ad_{T^-1} δξ)^): to first order the log moves by Ad_{T^-1} δξ.
-        J = se3.adjoint(se3.inverse(poses)) / scale[None, :, None]
-        return _Rows((xi / scale).ravel(), J.reshape(-1, 6), np.repeat(np.arange(N), 6))
+        J = se3.adjoint(se3.inverse(poses)) / scale[:, :, None]
+        return _Rows(xi.ravel(), J.reshape(-1, 6), np.repeat(np.arange(N), 6))
 
     # -- linear algebra ------------------------------------------------------------------------------------------
 

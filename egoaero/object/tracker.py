@@ -69,6 +69,8 @@ class GateConfig:
     reloc_turns_deg: tuple[float, ...] = (45.0, 90.0, 135.0, 180.0)  # turns tried about each camera axis when
                                    # re-localising with neither features nor hand
     reloc_hypotheses: int = 2      # ... of which the best (by the field) are optimised
+    rest_mm: float = 3.0           # the tracked origin moved less than this in the world over the carry test's
+                                   # window, and no carry: the object rests (pose_graph.featureless_rotation_prior)
     still_deg: float = 1.0         # a prediction this close to the last pose is "not moving"
     still_mm: float = 2.0
     recheck_deg: float = 5.0       # a feature consensus this far from the motion prediction (within the jump
@@ -431,7 +433,9 @@ class MemoryPoolTracker:
         """The local pose graph over {t} ∪ K_t. E_feat edges of the current frame are RANSAC's inliers only (none
         without a consensus): on a featureless or symmetric surface stray matches would otherwise turn the
         object along its unobservable directions."""
-        nodes = [GraphNode(obs, initial)] + [GraphNode(k.obs, k.pose, fixed=k.fixed) for k in memory]
+        firm = self.cfg.pose_graph.featureless_rotation_prior if coarse_pose is None and self._at_rest() else 1.0
+        nodes = [GraphNode(obs, initial, rotation_prior=firm)] + [GraphNode(k.obs, k.pose, fixed=k.fixed)
+                                                                   for k in memory]
         index = {k.frame: n for n, k in enumerate(memory, start=1)}
         edges: list[FeatureEdge] = []
         for owner, idx in references:
@@ -490,6 +494,18 @@ class MemoryPoolTracker:
         self.history = (self.history + [(frame, pose)])[-keep:]
         seen = se3.make_pose(np.eye(3), pose[:3, 3] if centroid is None else centroid)
         self.seen = (self.seen + [(frame, seen)])[-keep:]
+
+    def _at_rest(self) -> bool:
+        """Is the object resting: not carried, and its tracked origin still in the world (within rest_mm) over
+        the recent tracked frames (the carry test's window)? A resting object does not turn by itself; where
+        nothing but the dense terms tells its rotation, they are not to turn it either. (Not the visible
+        centroid: a ball's visible cap moves by millimetres with the viewpoint.)"""
+        if self.carry_ref is not None or len(self.history) < 2:
+            return False
+        f1, last = self.history[-1]
+        head = self.motion.head
+        return all(np.linalg.norm(head.moved(T, f, f1)[:3, 3] - last[:3, 3]) * 1e3 <= self.cfg.gates.rest_mm
+                   for f, T in self.history[:-1])
 
     def _recentered(self, obs: ObjectObservation) -> np.ndarray | None:
         """The last pose shifted by how far the visible object's centroid moved since the last tracked frame."""

@@ -234,10 +234,13 @@ def test_pose_rows_jacobian_matches_finite_differences(offset_deg):
                         for _ in range(2)])
     poses = np.stack([right_perturbed(T, offset_deg, 2 * offset_deg, seed=k) for k, T in enumerate(anchors)])
     graph = PoseGraph(L2)
-    rows = graph._pose_rows(poses, anchors)
+    firm = np.array([1.0, 9.0])  # the second node's rotation held 9 times firmer: its rows 3 times larger
+    rows = graph._pose_rows(poses, anchors, firm)
     scale = np.r_[np.full(3, L2.pose_scale_mm * 1e-3), np.full(3, np.radians(L2.pose_scale_deg))]
-    np.testing.assert_allclose(rows.r, (se3.log(se3.inverse(anchors) @ poses) / scale).ravel(), atol=1e-12)
-    J_num = numeric_jacobian(lambda P: graph._pose_rows(P, anchors).r, poses)
+    expected = se3.log(se3.inverse(anchors) @ poses) / scale
+    expected[1, 3:] *= 3.0
+    np.testing.assert_allclose(rows.r, expected.ravel(), atol=1e-12)
+    J_num = numeric_jacobian(lambda P: graph._pose_rows(P, anchors, firm).r, poses)
     J = dense_jacobian(rows, 2)
     # Exact at the anchor; away from it the term uses the first-order Jacobian Ad_{T^-1} (log's own Jacobian is
     # dropped), good to about |ξ|/2 relative: 1 deg -> under 2 %.
@@ -322,6 +325,26 @@ def test_pose_term_weight_trades_the_anchor_against_the_data(rendered):
     assert rot_soft < 1.5 and rot_soft > rot_geo
 
 
+def test_a_firmer_rotation_prior_holds_the_rotation_and_lets_the_translation_go(rendered):
+    """A node whose rotation_prior is large keeps its start's rotation against the data but is still moved to
+    the data's translation (what a frame without a feature consensus gets: its rotation is what the dense terms
+    of a symmetric shape cannot tell)."""
+    poses, obs = rendered
+    start = right_perturbed(poses[0], 3.0, 5.0, seed=0)
+    w = TermWeights(feat=0.0, geo=1.0, sdf=0.0, mask=0.0, pose=0.05)
+
+    def solve(firm: float) -> np.ndarray:
+        nodes = [GraphNode(obs[0], start, rotation_prior=firm)] + [GraphNode(o, T, fixed=True)
+                                                                    for o, T in zip(obs[1:], poses[1:])]
+        return PoseGraph(PoseGraphConfig(weights=w, iterations=10)).optimize(nodes, [], PAIRS, None, None).poses[0]
+
+    soft, firm = solve(1.0), solve(1e6)
+    assert pose_error(soft, start)[0] > 1.5  # the data turns the soft one most of the way back
+    assert pose_error(firm, start)[0] < 0.05
+    # The translation the data wants at the held rotation: far nearer the truth than the start's 5 mm.
+    assert pose_error(firm, poses[0])[1] < 0.5 * pose_error(start, poses[0])[1]
+
+
 def test_feature_edges_alone_align_the_current_frame(rendered):
     """E_feat with exact correspondences to a fixed memory frame: the current pose goes to the truth."""
     poses, obs = rendered
@@ -346,7 +369,7 @@ def test_accumulate_equals_the_dense_normal_equations():
                          se3.transform_points(poses[j], x)) for i, j in [(0, 1), (2, 1), (0, 2)]]
     graph = PoseGraph(PoseGraphConfig())  # huber: some rows down-weighted, which the rows already carry
     for rows in (graph._feat_rows(poses, graph._feat_setup(edges)),
-                 graph._pose_rows(right_perturbed(poses[0], 4.0, 8.0, 3)[None].repeat(3, 0), poses)):
+                 graph._pose_rows(right_perturbed(poses[0], 4.0, 8.0, 3)[None].repeat(3, 0), poses, np.ones(3))):
         H, g = np.zeros((18, 18)), np.zeros(18)
         cost = graph._accumulate(H, g, rows, 0.7)
         J = dense_jacobian(rows, 3)

@@ -687,6 +687,27 @@ def test_motion_model_predicts_in_the_world_frame():
     np.testing.assert_allclose(model.predict(4), moving[4], atol=1e-12)
 
 
+def test_a_resting_object_is_told_by_its_world_position_not_by_the_moving_camera():
+    """`_at_rest`: an object still in the world seen from a walking head rests; one sliding 2 mm per frame does
+    not, nor one the palm carries. Before two tracked frames nothing is known."""
+    camera = walking_head(7)
+    W = se3.make_pose(so3.exp([0.1, 0.3, 0.0]), [0.0, 0.0, 0.5])
+    still = se3.inverse(camera) @ W
+    sliding = se3.inverse(camera) @ np.stack([se3.make_pose(W[:3, :3], W[:3, 3] + [0.002 * t, 0.0, 0.0])
+                                              for t in range(7)])
+    tracker = make_tracker(TrackerConfig(), camera_poses=camera)
+    assert not tracker._at_rest()
+    for t in range(7):
+        tracker._observed(t, still[t])
+    assert tracker._at_rest()
+    tracker.carry_ref = tracker.history[-1]
+    assert not tracker._at_rest()
+    tracker = make_tracker(TrackerConfig(), camera_poses=camera)
+    for t in range(7):
+        tracker._observed(t, sliding[t])
+    assert not tracker._at_rest()
+
+
 def test_gap_filling_holds_a_still_object_still_under_a_moving_head():
     camera = walking_head(7)
     W = se3.make_pose(so3.exp([0.1, 0.3, 0.0]), [0.0, 0.0, 0.5])
