@@ -160,6 +160,7 @@ tracker:
     hand_dilate_px: 3
     sliver_points: 60
     max_depth_jump: 0.03
+    hand_surface_mm: 6.0
     sample_points: 600
   coarse:
     features: sift

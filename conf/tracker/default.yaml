@@ -15,6 +15,7 @@ observation:
   hand_dilate_px: 3
   sliver_points: 60        # fewer points than this after band and erosion: cut again, hand pixels only removed
   max_depth_jump: 0.03
+  hand_surface_mm: 6.0     # object-mask points this close to stage hand's corrected mesh are not object points (0: off)
   sample_points: 600
 coarse:
   features: sift           # sift | orb

@@ -11,8 +11,9 @@ from functools import cached_property
 
 import cv2
 import numpy as np
+from scipy.spatial import cKDTree
 
-from egoaero.geometry.camera import depth_to_points_and_normals
+from egoaero.geometry.camera import backproject, depth_to_points_and_normals
 from egoaero.geometry.distance import distance_to_mask
 
 
@@ -27,7 +28,29 @@ class ObservationConfig:
                                  # only the hand's own pixels removed and no erosion (an object seen between
                                  # fingers is slivers thinner than band + erosion)
     max_depth_jump: float = 0.03  # metres from the region's median depth: bled background/hand pixels
+    hand_surface_mm: float = 6.0  # object-mask points this close to the depth-corrected hand mesh are the
+                                  # hand's (bled into a ragged mask): never object points (0: off)
     sample_points: int = 600     # points per frame the dense pose-graph terms use
+
+
+@dataclass(frozen=True)
+class HandSurface:
+    """Stage hand's depth-corrected hand mesh over a sequence, where observe() takes the hand's pixels from.
+
+    Attributes:
+        vertices: (T,V,3) mesh vertices per frame, camera frame, metres (may be memory-mapped).
+        valid: (T,) bool frames whose mesh the estimator found (not interpolated across one of its gaps).
+    """
+
+    vertices: np.ndarray
+    valid: np.ndarray
+
+    def at(self, frame: int) -> np.ndarray | None:
+        """(V,3) float64 vertices at `frame`, or None without a found hand there."""
+        if not (0 <= frame < len(self.valid) and self.valid[frame]):
+            return None
+        v = np.asarray(self.vertices[frame], float)
+        return v if np.isfinite(v).all() else None
 
 
 @dataclass
@@ -150,7 +173,8 @@ def empty_observation(index: int, image_size: tuple[int, int], K: np.ndarray) ->
 
 
 def observe(index: int, rgb: np.ndarray, depth: np.ndarray, K: np.ndarray, object_mask: np.ndarray | None,
-            hand_mask: np.ndarray | None, cfg: ObservationConfig) -> ObjectObservation:
+            hand_mask: np.ndarray | None, cfg: ObservationConfig, hand_points: np.ndarray | None = None
+            ) -> ObjectObservation:
     """Cut frame `index`'s object region out of the full RGB-D frame.
 
     Args:
@@ -159,6 +183,13 @@ def observe(index: int, rgb: np.ndarray, depth: np.ndarray, K: np.ndarray, objec
         K: (3,3) full-image intrinsics, pixels.
         object_mask: (H,W) bool given object mask (None = no object information: an empty observation).
         hand_mask: (H,W) bool given hand mask, or None.
+        hand_points: (V,3) vertices of the frame's depth-corrected hand mesh, camera frame, metres, or None.
+            Where the object is mostly hidden in a grasp, most of a ragged object mask can be hand pixels bled
+            into it, which a 2-D band around an equally ragged hand mask does not catch; in 3-D they lie on the
+            hand's surface (on the synthetic hard sets a 6 mm margin takes 80% of a held ball's off-surface
+            points and 1% of its own). They are dropped from the valid points; the mask stays as given (giving
+            them to the hand shrank a held ball's visible area below the re-localisation's minimum and left
+            it untracked for 40 frames).
     """
     H, W = depth.shape
     K = np.asarray(K, float)
@@ -166,20 +197,43 @@ def observe(index: int, rgb: np.ndarray, depth: np.ndarray, K: np.ndarray, objec
         return empty_observation(index, (W, H), K)
     hand = np.zeros((H, W), bool) if hand_mask is None else hand_mask
     hand_band = cv2.dilate(hand.astype(np.uint8), _disk(cfg.hand_dilate_px)).astype(bool) if hand.any() else hand
-    obs = _cut(index, rgb, depth, K, object_mask & ~hand_band, hand, cfg.erode_px, cfg)
+    on_hand = None
+    if hand_points is not None and len(hand_points) and cfg.hand_surface_mm > 0:
+        on_hand = _on_hand(depth, K, object_mask, hand_points, 1e-3 * cfg.hand_surface_mm)
+    obs = _cut(index, rgb, depth, K, object_mask & ~hand_band, hand, cfg.erode_px, cfg, on_hand)
     if obs.valid.sum() < cfg.sliver_points and hand.any():
         # The band and the erosion guard against a ragged hand border and mixed depth pixels; on slivers between
         # fingers they leave nothing. The loose cut keeps them: its few stray hand pixels are what the robust
         # kernels and the inlier check are for, and a frame without points would be lost for certain.
-        loose = _cut(index, rgb, depth, K, object_mask & ~hand, hand, 0, cfg)
+        loose = _cut(index, rgb, depth, K, object_mask & ~hand, hand, 0, cfg, on_hand)
         if loose.valid.sum() > obs.valid.sum():
             return loose
     return obs
 
 
+def _on_hand(depth: np.ndarray, K: np.ndarray, mask: np.ndarray, hand_points: np.ndarray, radius: float
+             ) -> np.ndarray:
+    """(H,W) bool: the pixels of `mask` with valid depth whose back-projected point lies within `radius` metres
+    of one of the (V,3) camera-frame `hand_points` (mesh vertices a few mm apart: their nearest one stands in for
+    the surface)."""
+    pts, pixels = backproject(depth, K, mask)
+    out = np.zeros(mask.shape, bool)
+    if len(pts) == 0:
+        return out
+    hand_points = np.asarray(hand_points, float)
+    lo, hi = hand_points.min(axis=0) - radius, hand_points.max(axis=0) + radius
+    near = np.flatnonzero(((pts >= lo) & (pts <= hi)).all(axis=1))  # the tree is asked only inside the hand's box
+    if near.size:
+        dist, _ = cKDTree(hand_points).query(pts[near], distance_upper_bound=radius)
+        hit = near[np.isfinite(dist)]
+        out[pixels[hit, 0], pixels[hit, 1]] = True
+    return out
+
+
 def _cut(index: int, rgb: np.ndarray, depth: np.ndarray, K: np.ndarray, obj: np.ndarray, hand: np.ndarray,
-         erode_px: int, cfg: ObservationConfig) -> ObjectObservation:
-    """The observation of the (H,W) bool object pixels `obj` (hand removed), eroded by erode_px."""
+         erode_px: int, cfg: ObservationConfig, on_hand: np.ndarray | None = None) -> ObjectObservation:
+    """The observation of the (H,W) bool object pixels `obj` (hand removed), eroded by erode_px; the (H,W) bool
+    `on_hand` pixels (points on the hand's surface) are never valid points, though they stay in the mask."""
     H, W = depth.shape
     rows, cols = np.nonzero(obj)
     if rows.size == 0:
@@ -197,6 +251,8 @@ def _cut(index: int, rgb: np.ndarray, depth: np.ndarray, K: np.ndarray, obj: np.
     core = cv2.erode(o.astype(np.uint8), _disk(erode_px)).astype(bool) if erode_px > 0 else o
     depth_ok = d > 0
     valid = core & depth_ok & normal_ok
+    if on_hand is not None:
+        valid &= ~on_hand[crop]
     if valid.any():
         # Hand or background pixels bleeding into a ragged mask sit at other depths than the object body.
         median = np.median(d[valid])

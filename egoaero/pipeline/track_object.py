@@ -2,7 +2,7 @@
 
 Inputs: RGB-D and the object and hand masks (the given masks until a segmentation stage exists), the camera
 trajectory and table plane of stage ego_motion, and the depth-corrected hand of stage hand (the palm's motion
-prior).
+prior; its mesh tells hand points bled into the object mask).
 Outputs (egoaero.pipeline.outputs): poses, validity and status per frame, diagnostics, the keyframe memory pool
 and the fused object field and cloud for the reconstruction stage.
 """
@@ -19,7 +19,7 @@ from egoaero.cli_support import progress_printer
 from egoaero.config import build_section
 from egoaero.io import Sequence, SequenceError, atomic_save_npy, atomic_save_npz, iter_frames
 from egoaero.object.hand_prior import HandMotionPrior
-from egoaero.object.observation import observe
+from egoaero.object.observation import HandSurface, observe
 from egoaero.object.result import REASONS, FrameResult, TrackStatus
 from egoaero.object.gaps import fill_gaps
 from egoaero.object.tracker import MemoryPoolTracker, TrackerConfig, make_tracker
@@ -92,16 +92,32 @@ def _hand_prior(ctx: StageContext, seq: Sequence, cfg: TrackerConfig) -> HandMot
     return HandMotionPrior(joints, valid & ~interpolated, cfg.hand_prior)
 
 
+def _hand_surface(ctx: StageContext, seq: Sequence, cfg: TrackerConfig) -> HandSurface | None:
+    """Stage hand's corrected mesh for observe()'s hand pixels (None with tracker.observation.hand_surface_mm 0).
+    Frames the hand stage only interpolated are left to the masks."""
+    if cfg.observation.hand_surface_mm <= 0:
+        return None
+    instead = "or set tracker.observation.hand_surface_mm=0"
+    _, valid, interpolated = corrected_hand(ctx, seq.num_frames, instead)
+    path = ctx.need(outputs.HAND_VERTICES, instead)
+    vertices = np.load(path, mmap_mode="r")
+    if vertices.ndim != 3 or vertices.shape[0] != seq.num_frames or vertices.shape[2] != 3:
+        raise SequenceError(path, f"expected ({seq.num_frames}, V, 3) hand vertices, got {vertices.shape}: "
+                                  "rerun stage hand")
+    return HandSurface(vertices, valid & ~interpolated)
+
+
 def track_sequence(seq: Sequence, cfg: TrackerConfig, progress: Callable[[int, int], None] | None = None,
                    camera_poses: np.ndarray | None = None, table_normal: np.ndarray | None = None,
-                   hand: HandMotionPrior | None = None) -> TrackingOutput:
+                   hand: HandMotionPrior | None = None, hand_surface: HandSurface | None = None) -> TrackingOutput:
     """Track the object through every frame of a sequence (needs masks/object; masks/hand is optional).
 
     camera_poses: (T,4,4) camera-to-world poses of stage ego_motion, metres: the motion prior then holds an object
     nobody moves still in the world rather than in the moving camera (None: a still head).
     table_normal: (3,) unit normal of stage ego_motion's table plane, world frame: re-localisation also tries turns
     about it (None: camera axes only).
-    hand: the palm's motion prior (None: none; see _hand_prior)."""
+    hand: the palm's motion prior (None: none; see _hand_prior).
+    hand_surface: the hand's mesh, whose points bled into the object mask are the hand's (None: the masks only)."""
     _require_masks(seq)
     tracker = make_tracker(cfg, hand, camera_poses, table_normal)
     results: list[FrameResult] = []
@@ -112,7 +128,7 @@ def track_sequence(seq: Sequence, cfg: TrackerConfig, progress: Callable[[int, i
         t0 = time.perf_counter()
         seconds["read"] += t0 - t_read
         obs = observe(frame.index, frame.rgb, frame.depth, seq.K, frame.object_mask, frame.hand_mask,
-                      cfg.observation)
+                      cfg.observation, None if hand_surface is None else hand_surface.at(frame.index))
         t1 = time.perf_counter()
         results.append(tracker.track(obs))
         t_read = time.perf_counter()
@@ -179,7 +195,8 @@ def _track_object(ctx: StageContext) -> dict[str, Any]:
         camera = _camera_poses(ctx, seq) if cfg.ego_motion else None
         plane = table_plane(ctx) if camera is not None else None
         out = track_sequence(seq, cfg, progress_printer("track_object"), camera,
-                             None if plane is None else plane.normal, _hand_prior(ctx, seq, cfg))
+                             None if plane is None else plane.normal, _hand_prior(ctx, seq, cfg),
+                             _hand_surface(ctx, seq, cfg))
     atomic_save_npy(ctx.output(outputs.OBJECT_POSES), out.poses)
     atomic_save_npy(ctx.output(outputs.OBJECT_VALID), out.valid)
     atomic_save_npy(ctx.output(outputs.OBJECT_STATUS), out.status)

@@ -51,3 +51,34 @@ def test_slivers_between_fingers_are_kept():
     assert not hand[rows + r0, cols + c0].any()
     plain = observe(0, rgb, depth, K_DEFAULT, mask, None, cfg)
     assert plain.valid.sum() == observe(0, rgb, depth, K_DEFAULT, mask, None, strict).valid.sum() < mask.sum()
+
+
+def test_points_on_the_hand_bled_into_the_object_mask_are_not_object_points():
+    """A held object mostly hidden by the hand: the ragged object mask covers a band of the hand in front of it
+    (1 cm nearer the camera, within the depth filter), and the hand mask misses that band. With the hand's mesh
+    (vertices 4 mm apart on the hand's surface) no point of the band is an object point; the object's own stay.
+    The mask is left as given (its area is what the visibility checks compare)."""
+    from egoaero.geometry.camera import backproject
+    from egoaero.object.observation import HandSurface
+
+    cfg = ObservationConfig()
+    rgb, depth, mask = plane_frame(0.6, slice(80, 140), slice(100, 160))
+    depth[80:140, 130:170] = 0.59  # the hand, in front of the object's right half ...
+    hand_mask = np.zeros((H, W), bool)
+    hand_mask[80:140, 146:170] = True  # ... of which the given mask misses a 16 px band
+    band = np.zeros((H, W), bool)
+    band[80:140, 130:146] = True
+    grid = (np.arange(H)[:, None] % 4 == 0) & (np.arange(W)[None] % 4 == 0)
+    vertices, _ = backproject(depth, K_DEFAULT, (depth < 0.595) & grid)
+    plain = observe(0, rgb, depth, K_DEFAULT, mask, hand_mask, cfg)
+    surface = HandSurface(vertices[None], np.array([True]))
+    obs = observe(0, rgb, depth, K_DEFAULT, mask, hand_mask, cfg, surface.at(0))
+    r0, c0 = obs.offset
+    rows, cols = np.nonzero(obs.valid)
+    assert not band[rows + r0, cols + c0].any()
+    assert obs.valid.sum() > 0.9 * observe(0, rgb, depth, K_DEFAULT, mask & ~band, hand_mask, cfg).valid.sum()
+    assert obs.area == plain.area
+    r0, c0 = plain.offset
+    rows, cols = np.nonzero(plain.valid)
+    assert band[rows + r0, cols + c0].sum() > 200  # without the mesh, the band counts as object
+    assert surface.at(1) is None and HandSurface(vertices[None], np.array([False])).at(0) is None

@@ -133,7 +133,10 @@ def test_track_object_needs_the_camera_poses_of_ego_motion_unless_told_not_to(ti
         run_stage("track_object", seq, run, compose())
     with pytest.raises(SequenceError, match=r"hand/joints.npy: missing: track_object needs the hand stage's output"):
         run_stage("track_object", seq, run, compose(["tracker.ego_motion=false"]))
-    record = run_stage("track_object", seq, run, compose(["tracker.ego_motion=false", "tracker.hand_prior.enabled=false"]))
+    with pytest.raises(SequenceError, match=r"hand/joints.npy: missing: .*hand_surface_mm=0"):
+        run_stage("track_object", seq, run, compose(["tracker.ego_motion=false", "tracker.hand_prior.enabled=false"]))
+    record = run_stage("track_object", seq, run, compose(["tracker.ego_motion=false", "tracker.hand_prior.enabled=false",
+                                                          "tracker.observation.hand_surface_mm=0"]))
     assert record["status"]["lost"] == 6  # empty masks: every frame reported lost, none guessed
 
 
