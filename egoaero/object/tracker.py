@@ -338,12 +338,14 @@ class MemoryPoolTracker:
             deg, mm = pose_jump(coarse.pose, predicted)
             if deg > gates.recheck_deg or mm > gates.recheck_mm:
                 starts.append(predicted)
+        # Judged once per frame: the carry state is settled above and the history does not change per start.
+        firm = self.cfg.pose_graph.featureless_rotation_prior if coarse.pose is None and self._at_rest() else 1.0
         best, jumped, reason = None, None, ""
         for initial in starts:
             with self._timed("select"):
                 memory = self.pool.select(obs, initial)
             with self._timed("pose_graph"):
-                solution = self._optimize(obs, feats, initial, memory, references, coarse.pose)
+                solution = self._optimize(obs, feats, initial, memory, references, coarse.pose, firm)
             pose = solution.poses[0]
             residual, inliers = solution.geo_rms_mm, self._inlier_ratio(solution, obs.sample.size)
             reason = self._check(pose, predicted, residual, inliers, gap,
@@ -428,14 +430,13 @@ class MemoryPoolTracker:
         return est, list(zip(owners, pairs))
 
     def _optimize(self, obs: ObjectObservation, feats: FrameFeatures, initial: np.ndarray, memory: list[Keyframe],
-                  references: list[tuple[Keyframe | None, np.ndarray]], coarse_pose: np.ndarray | None
-                  ) -> GraphSolution:
+                  references: list[tuple[Keyframe | None, np.ndarray]], coarse_pose: np.ndarray | None,
+                  rotation_prior: float = 1.0) -> GraphSolution:
         """The local pose graph over {t} ∪ K_t. E_feat edges of the current frame are RANSAC's inliers only (none
         without a consensus): on a featureless or symmetric surface stray matches would otherwise turn the
-        object along its unobservable directions."""
-        firm = self.cfg.pose_graph.featureless_rotation_prior if coarse_pose is None and self._at_rest() else 1.0
-        nodes = [GraphNode(obs, initial, rotation_prior=firm)] + [GraphNode(k.obs, k.pose, fixed=k.fixed)
-                                                                   for k in memory]
+        object along its unobservable directions. rotation_prior: the current node's GraphNode.rotation_prior."""
+        nodes = [GraphNode(obs, initial, rotation_prior=rotation_prior)] + [
+            GraphNode(k.obs, k.pose, fixed=k.fixed) for k in memory]
         index = {k.frame: n for n, k in enumerate(memory, start=1)}
         edges: list[FeatureEdge] = []
         for owner, idx in references:
