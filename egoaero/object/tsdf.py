@@ -103,15 +103,20 @@ def _view_geometry(depth: np.ndarray, surf: np.ndarray, K: np.ndarray,
 def _pixels_to_occluder(occluder: np.ndarray) -> np.ndarray:
     """(h,w) float32 distance, pixels, from each pixel to the nearest occluder (object or hand) pixel.
 
-    Where an occluder touches the image edge the object may continue outside the image, so the edge then
-    counts as occluder too. Without any occluder the distance is effectively infinite (1e6).
+    Where an occluder touches the image edge the object may continue outside the image: the occluder is taken
+    to go on just past the edge there, and only there. (All of the edge counted once any occluder touched it;
+    in a crop cut around the object, the hand always runs off the crop, and every free ray near the crop's
+    border then claimed a distance near zero: a phantom surface along the crop's frustum, which the tracker
+    sampled as model points 10 cm from the object.) Without any occluder the distance is effectively infinite
+    (1e6).
     """
     h, w = occluder.shape
     if not occluder.any():
         return np.full((h, w), 1e6, np.float32)
-    touches_edge = bool(occluder[0].any() or occluder[-1].any() or occluder[:, 0].any() or occluder[:, -1].any())
-    padded = np.full((h + 2, w + 2), touches_edge)
+    padded = np.zeros((h + 2, w + 2), bool)
     padded[1:-1, 1:-1] = occluder
+    padded[0, 1:-1], padded[-1, 1:-1] = occluder[0], occluder[-1]
+    padded[1:-1, 0], padded[1:-1, -1] = occluder[:, 0], occluder[:, -1]
     return distance_to_mask(padded)[1:-1, 1:-1]
 
 
@@ -479,6 +484,11 @@ class TSDFVolume:
             normals = g / np.where(gn > 0, gn, 1.0)[:, None]
             p = p - s[:, None] * normals
         p, normals = p[keep], normals[keep]
+        # A surface has the object's inside a voxel behind it. Free space alone is a positive lower bound that
+        # falls towards zero at an occluder's silhouette: its band there would pass for surface along the whole
+        # frustum of the hand's outline.
+        inside, _, known = self.sdf_and_gradient(p - self.voxel_size * normals)
+        p, normals = p[known & (inside < 0)], normals[known & (inside < 0)]
         keep = even_stride(len(p), max_points)
         p, normals = p[keep], normals[keep]
         return p, normals

@@ -269,6 +269,35 @@ def test_crop_with_shifted_intrinsics_fuses_like_the_full_image():
     assert (crop.weight > 0).sum() < (full.weight > 0).sum()
 
 
+def test_a_hand_running_off_the_crop_makes_no_surface_along_the_crop_border():
+    """A hand crossing the sphere runs off the crop's edge. The sphere may go on under the hand past that edge,
+    not past the rest of the border: free rays along it carry their full distance, and the fused field's
+    surface points all lie on the sphere (with every edge counted as occluder, the crop border's frustum
+    became a phantom surface centimetres away)."""
+    T = SIX_VIEWS[0]
+    rgb = np.zeros((H, W, 3), np.uint8)
+    depth, mask = render(T)
+    hand = np.zeros((H, W), bool)
+    rows = np.flatnonzero(mask.any(axis=1))
+    hand[rows[len(rows) // 2] - 8: rows[len(rows) // 2] + 8, :] = True  # a finger band across the whole image
+    depth[hand] = DISTANCE - 2 * RADIUS
+    obs = observe(0, rgb, depth, K, mask & ~hand, hand, ObservationConfig(margin_px=24))
+    assert obs.hand_mask[:, 0].any() and obs.hand_mask[:, -1].any()  # the hand runs off the crop both sides
+    vol = TSDFVolume.around(np.zeros(3), 0.2, 2 * VOXEL, TRUNC)  # reaching past the crop's border
+    vol.integrate(obs.depth, obs.K, T, obs.object_mask, obs.hand_mask)
+    p, _ = vol.surface_points(3000)
+    assert len(p) > 100
+    assert np.abs(np.linalg.norm(p, axis=1) - RADIUS).max() < 2 * vol.voxel_size  # phantoms were 5-6 cm off
+    # Free space by the crop's corners (far from the hand) is known to be far from anything: a full truncation.
+    r0, c0 = obs.offset
+    h, w = obs.depth.shape
+    e = 10  # pixels in from the border: the interpolation needs all 8 voxels round a point observed
+    corners = np.array([[c0 + e, r0 + e], [c0 + w - e, r0 + e], [c0 + e, r0 + h - e], [c0 + w - e, r0 + h - e]])
+    rays = np.c_[corners, np.ones(4)] @ np.linalg.inv(K).T
+    sdf, _, known = vol.sdf_and_gradient(DISTANCE * rays - T[:3, 3])  # T: a pure translation
+    assert known.all() and (sdf > 0.9 * TRUNC).all()
+
+
 def test_weights_are_capped_and_averaged():
     vol = new_volume(max_weight=3.0)
     depth, mask = render(SIX_VIEWS[0])
