@@ -162,6 +162,8 @@ tracker:
     max_depth_jump: 0.03
     hand_surface_mm: 6.0
     sample_points: 600
+    scene_stride: 4
+    scene_margin_px: 8
   coarse:
     features: sift
     max_features: 400
@@ -232,6 +234,8 @@ tracker:
     reloc_min_inliers: 12
     reloc_min_inlier_ratio: 0.85
     reloc_min_surface: 0.15
+    reloc_max_seen_through: 0.2
+    seen_through_mm: 10.0
     reloc_after_frames: 3
     reloc_turns_deg:
     - 45.0

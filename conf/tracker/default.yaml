@@ -17,6 +17,8 @@ observation:
   max_depth_jump: 0.03
   hand_surface_mm: 6.0     # object-mask points this close to stage hand's corrected mesh are not object points (0: off)
   sample_points: 600
+  scene_stride: 4          # the full frame outside object and hand in 4x4-pixel blocks (re-localisation check) ...
+  scene_margin_px: 8       # ... clear of both masks by 8 px (ragged borders)
 coarse:
   features: sift           # sift | orb
   max_features: 400
@@ -82,6 +84,8 @@ gates:
   reloc_min_inliers: 12
   reloc_min_inlier_ratio: 0.85    # a re-acquisition needs more of its points on the model than tracking
   reloc_min_surface: 0.15         # ... and this share of the keyframes' median visible surface (m²): not a sliver
+  reloc_max_seen_through: 0.2     # a re-localised model over pixels showing the scene behind it: not the pose
+  seen_through_mm: 10.0
   reloc_after_frames: 3
   reloc_turns_deg: [45.0, 90.0, 135.0, 180.0]  # re-localisation without features or hand: turns about
   reloc_hypotheses: 2                          # each camera axis, the best 2 (by the field) optimised

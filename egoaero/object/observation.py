@@ -31,6 +31,8 @@ class ObservationConfig:
     hand_surface_mm: float = 6.0  # object-mask points this close to the depth-corrected hand mesh are the
                                   # hand's (bled into a ragged mask): never object points (0: off)
     sample_points: int = 600     # points per frame the dense pose-graph terms use
+    scene_stride: int = 4        # SceneView: blocks of this many pixels square ...
+    scene_margin_px: int = 8     # ... clear of the object and hand masks by this many pixels (ragged borders)
 
 
 @dataclass(frozen=True)
@@ -53,6 +55,62 @@ class HandSurface:
         return v if np.isfinite(v).all() else None
 
 
+@dataclass(frozen=True)
+class SceneView:
+    """The full frame outside the object and the hand, coarsely: a pose that puts the object's model over pixels
+    showing the scene at or behind the model's depth says the camera saw through the object there. The crop the
+    pose graph works in cannot tell: a tube slid along itself or turned end to end still fits the visible part,
+    while its model reaches centimetres past the crop, onto the table.
+
+    Attributes:
+        depth: (H//s, W//s) float32 closest valid depth, metres, of each s x s pixel block of the full image clear
+            of the object and hand masks (and of a margin around them); 0 for every other block.
+        stride: s, pixels.
+        K: (3,3) full-image intrinsics, pixels.
+    """
+
+    depth: np.ndarray
+    stride: int
+    K: np.ndarray
+
+    def seen_through(self, points: np.ndarray, tol: float) -> float:
+        """The share of the (N,3) camera-frame `points` (metres) in front of the camera and inside the image that
+        land on a clear block whose depth is beyond theirs less `tol` metres (0 without such points). Points over
+        the masks or behind a closer surface (an occluder) are not evidence either way."""
+        z = points[:, 2]
+        front = z > 1e-6
+        zs = np.where(front, z, 1.0)
+        u = (self.K[0, 0] * points[:, 0] / zs + self.K[0, 2]) // self.stride
+        v = (self.K[1, 1] * points[:, 1] / zs + self.K[1, 2]) // self.stride
+        rows, cols = self.depth.shape
+        inside = front & (u >= 0) & (v >= 0) & (u < cols) & (v < rows)
+        if not inside.any():
+            return 0.0
+        d = self.depth[v[inside].astype(np.int64), u[inside].astype(np.int64)]
+        return float(((d > 0) & (d > z[inside] - tol)).mean())
+
+
+def scene_view(depth: np.ndarray, K: np.ndarray, occupied: np.ndarray, stride: int, margin_px: int) -> SceneView:
+    """The SceneView of an (H,W) depth image (metres, 0 invalid) outside the (H,W) bool `occupied` pixels
+    (object and hand masks), grown by margin_px (rounded up to whole blocks: the work is done on the block grid,
+    a few hundredths of the pixels)."""
+    H, W = depth.shape
+    h, w = H // stride, W // stride
+    # A min (max) filter of a block's size sampled at each block's anchor is the block's min (any): OpenCV's
+    # filters do in well under a millisecond what a numpy reduction over the block axes takes milliseconds for.
+    box = np.ones((stride, stride), np.uint8)
+    at = (slice(stride // 2, h * stride, stride), slice(stride // 2, w * stride, stride))
+    blocked = cv2.dilate(occupied.astype(np.uint8), box)[at].astype(bool)
+    grow = -(-margin_px // stride)
+    if grow > 0 and blocked.any():
+        blocked = cv2.dilate(blocked.astype(np.uint8), _disk(grow)).astype(bool)
+    # Invalid depth (0) must not be a block's closest: +inf for the minimum.
+    d = np.where(depth > 0, depth, np.inf).astype(np.float32)
+    closest = cv2.erode(d, box, borderType=cv2.BORDER_REPLICATE)[at]
+    closest[blocked | ~np.isfinite(closest)] = 0.0
+    return SceneView(closest, stride, np.asarray(K, float))
+
+
 @dataclass
 class ObjectObservation:
     """The object region of frame `index`, all arrays in the crop's pixel grid.
@@ -73,6 +131,7 @@ class ObjectObservation:
         area: visible object area, pixels (after removing the hand).
         depth_ratio: fraction of object pixels with valid depth, 0-1.
         hand_occlusion: hand pixels touching the object region / (object + those hand pixels), 0-1.
+        scene: the full frame around the object (SceneView), None for an empty observation.
     """
 
     index: int
@@ -90,6 +149,7 @@ class ObjectObservation:
     area: int
     depth_ratio: float
     hand_occlusion: float
+    scene: SceneView | None = field(default=None, repr=False)
     features: object | None = field(default=None, repr=False)  # filled by the coarse stage (FrameFeatures)
 
     @property
@@ -143,7 +203,7 @@ class ObjectObservation:
     def nbytes(self) -> int:
         """Bytes held by the observation's arrays, the derived ones computed so far included."""
         own = (self.gray, self.depth, self.points, self.normals, self.object_mask, self.hand_mask, self.valid,
-               self.sample)
+               self.sample) + (() if self.scene is None else (self.scene.depth,))
         derived = [a for name in ("_flat64", "silhouette") for a in self.__dict__.get(name, ())]
         return sum(a.nbytes for a in (*own, *derived))
 
@@ -207,7 +267,9 @@ def observe(index: int, rgb: np.ndarray, depth: np.ndarray, K: np.ndarray, objec
         # kernels and the inlier check are for, and a frame without points would be lost for certain.
         loose = _cut(index, rgb, depth, K, object_mask & ~hand, hand, 0, cfg, on_hand)
         if loose.valid.sum() > obs.valid.sum():
-            return loose
+            obs = loose
+    if not obs.empty:
+        obs.scene = scene_view(depth, K, object_mask | hand, cfg.scene_stride, cfg.scene_margin_px)
     return obs
 
 

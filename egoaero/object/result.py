@@ -55,4 +55,4 @@ class FrameResult:
 
 # Why a frame was not tracked (FrameResult.reason; track_report.npz stores the index into this tuple, -1 = none).
 REASONS = ("no_object", "not_initialized", "no_consensus", "no_relocalization", "high_residual", "low_inliers", "pose_jump",
-           "little_visible")
+           "little_visible", "seen_through")

@@ -65,6 +65,10 @@ class GateConfig:
                                    # would be trusted by every frame after it
     reloc_min_surface: float = 0.15  # a re-localisation needs this share of the memory frames' median visible
                                    # surface (m², not pixels): a sliver at an occluder's edge fits many wrong poses
+    reloc_max_seen_through: float = 0.2  # a re-localisation whose model covers more than this share of its
+                                   # in-image surface points with pixels that show the scene behind them (the
+                                   # observation's SceneView) is not the object's pose: the camera saw through it
+    seen_through_mm: float = 10.0  # ... "behind": farther than the model point less this
     reloc_after_frames: int = 3    # frames without a pose after which the motion prior is dropped
     reloc_turns_deg: tuple[float, ...] = (45.0, 90.0, 135.0, 180.0)  # turns tried about each camera axis when
                                    # re-localising with neither features nor hand
@@ -349,7 +353,8 @@ class MemoryPoolTracker:
             pose = solution.poses[0]
             residual, inliers = solution.geo_rms_mm, self._inlier_ratio(solution, obs.sample.size)
             reason = self._check(pose, predicted, residual, inliers, gap,
-                                 relocalizing and not (carried is not None and initial is carried))
+                                 relocalizing and not (carried is not None and initial is carried),
+                                 self._seen_through(obs, pose))
             if reason and reason != "pose_jump":
                 continue
             # Equally good fits: the one more feature matches agree with wins (evidence beats a prior; judged at
@@ -615,15 +620,26 @@ class MemoryPoolTracker:
         deg, mm = pose_jump(pose, predicted)
         return deg <= self.cfg.gates.jump_deg * gap and (turn_only or mm <= self.cfg.gates.jump_mm * gap)
 
+    def _seen_through(self, obs: ObjectObservation, pose: np.ndarray) -> float:
+        """SceneView.seen_through of the model's surface points at the (4,4) object-to-camera `pose` (0 without
+        a model or a scene view)."""
+        if self.model_points is None or obs.scene is None:
+            return 0.0
+        return obs.scene.seen_through(se3.transform_points(pose, self.model_points),
+                                      1e-3 * self.cfg.gates.seen_through_mm)
+
     def _check(self, pose: np.ndarray, predicted: np.ndarray | None, residual: float, inliers: float, gap: int,
-               relocalizing: bool) -> str:
-        """Tracking-loss checks (too little of the frame on the model, high residual) and, while tracking, the
-        pose-jump gate: a frame failing them is flagged, never guessed. Returns the failed check ("" = passed)."""
+               relocalizing: bool, seen_through: float = 0.0) -> str:
+        """Tracking-loss checks (too little of the frame on the model, high residual), for a re-localisation
+        the model seen through (`seen_through`, _seen_through's share) and, while tracking, the pose-jump gate: a
+        frame failing them is flagged, never guessed. Returns the failed check ("" = passed)."""
         gates = self.cfg.gates
         if inliers < (gates.reloc_min_inlier_ratio if relocalizing else gates.min_inlier_ratio):
             return "low_inliers"
         if not np.isfinite(residual) or residual > gates.max_residual_mm:
             return "high_residual"
+        if relocalizing and seen_through > gates.reloc_max_seen_through:
+            return "seen_through"
         if not relocalizing and not self._within_jump(pose, predicted, gap):
             return "pose_jump"
         return ""

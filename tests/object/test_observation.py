@@ -82,3 +82,34 @@ def test_points_on_the_hand_bled_into_the_object_mask_are_not_object_points():
     rows, cols = np.nonzero(plain.valid)
     assert band[rows + r0, cols + c0].sum() > 200  # without the mesh, the band counts as object
     assert surface.at(1) is None and HandSurface(vertices[None], np.array([False])).at(0) is None
+
+
+def test_the_scene_view_tells_a_model_seen_through_from_one_hidden_behind_an_occluder():
+    """A table at 0.6 m, the object's mask a patch of it, a hand beside it and, unmasked, something nearer the
+    camera (at 0.3 m). Model points at 0.5 m over the table are seen through; over the masks (and their margin)
+    or behind the nearer surface they are no evidence either way; points outside the image do not count."""
+    cfg = ObservationConfig()
+    rgb, depth, mask = plane_frame(0.6, slice(100, 140), slice(100, 140))
+    hand = np.zeros((H, W), bool)
+    hand[100:140, 60:90] = True
+    depth[20:60, 240:300] = 0.3  # an unmasked occluder
+    obs = observe(0, rgb, depth, K_DEFAULT, mask, hand, cfg)
+    scene = obs.scene
+    assert scene is not None and scene.depth.shape == (H // cfg.scene_stride, W // cfg.scene_stride)
+    fx, cx, cy = K_DEFAULT[0, 0], K_DEFAULT[0, 2], K_DEFAULT[1, 2]
+
+    def at(pixels: list[tuple[int, int]], z: float = 0.5) -> np.ndarray:
+        """Camera-frame points at depth z projecting to the (u, v) pixels."""
+        return np.array([[(u - cx) * z / fx, (v - cy) * z / fx, z] for u, v in pixels])
+
+    table, on_object, on_hand, behind = at([(200, 200)]), at([(120, 120)]), at([(75, 120)]), at([(270, 40)])
+    margin = at([(120 + cfg.scene_margin_px // 2, 120)])
+    assert scene.seen_through(table, 0.01) == 1.0
+    for points in (on_object, on_hand, behind, margin):
+        assert scene.seen_through(points, 0.01) == 0.0
+    # At the table's own depth too: the camera sees a surface there, and the masks say it is not the object.
+    assert scene.seen_through(at([(200, 200)], z=0.595), 0.01) == 1.0
+    assert scene.seen_through(at([(200, 200)], z=0.65), 0.01) == 0.0  # behind the table: hidden by it
+    outside = at([(W + 50, 100)])
+    assert scene.seen_through(np.vstack([table, on_object, outside]), 0.01) == 0.5
+    assert observe(0, rgb, depth, K_DEFAULT, np.zeros((H, W), bool), hand, cfg).scene is None

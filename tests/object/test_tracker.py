@@ -5,12 +5,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import HEIGHT, HandRect, motion_poses
+from conftest import HEIGHT, K_DEFAULT, WIDTH, HandRect, box_and_cylinder_mesh, motion_poses, render_depth
 from test_coarse import textured_observation
 
 from egoaero.geometry import se3, so3
 from egoaero.object.hand_prior import PALM_KEYPOINTS, HandMotionPrior, HandPriorConfig
-from egoaero.object.observation import canonical_pose
+from egoaero.object.observation import ObservationConfig, canonical_pose, observe
 from egoaero.object.motion import HeadMotion
 from egoaero.object.result import FrameResult, TrackStatus
 from egoaero.object.gaps import fill_gaps
@@ -98,6 +98,30 @@ def test_empty_masks_are_lost_and_the_tracker_relocalizes_after_them(hidden, pos
     assert all(results[t].status == TrackStatus.REJECTED for t in range(15, back))
     assert all(results[t].status == TrackStatus.TRACKED for t in range(back + 1, N_FRAMES))
     assert_accurate(results, poses, [t for t in range(N_FRAMES) if results[t].pose is not None], 1.5, 2.0)
+
+
+def test_a_relocalization_the_camera_sees_through_is_rejected(easy, poses):
+    """The object in front of a table 5 cm behind it. Its model slid 6 cm sideways would cover table pixels the
+    camera sees: as a re-localisation that pose is rejected (the crop the pose graph works in cannot show it).
+    Where a hand in front covers that place, nothing tells either way."""
+    _, tracker, results = easy
+    t = N_FRAMES - 1
+    depth, obj = render_depth(box_and_cylinder_mesh(), poses[t], K_DEFAULT, (WIDTH, HEIGHT))
+    table = np.where(obj, depth, depth[obj].max() + 0.05).astype(np.float32)
+    rgb = np.full((HEIGHT, WIDTH, 3), 128, np.uint8)
+    right = results[t].pose
+    slid = se3.make_pose(right[:3, :3], right[:3, 3] + [0.06, 0.0, 0.0])
+    obs = observe(t, rgb, table, K_DEFAULT, obj, None, ObservationConfig())
+    assert tracker._seen_through(obs, right) < 0.05 and tracker._seen_through(obs, slid) > 0.5
+    seen = tracker._seen_through(obs, slid)
+    assert tracker._check(slid, None, 1.0, 1.0, 5, True, seen) == "seen_through"
+    assert tracker._check(slid, None, 1.0, 1.0, 1, False, seen) == ""  # tracking has the jump gate instead
+    hand = np.zeros((HEIGHT, WIDTH), bool)
+    cols = np.flatnonzero(obj.any(axis=0))
+    hand[:, cols.max() + 1:] = True
+    nearer = np.where(hand, depth[obj].min() - 0.03, table).astype(np.float32)
+    covered = observe(t, rgb, nearer, K_DEFAULT, obj, hand, ObservationConfig())
+    assert tracker._seen_through(covered, slid) < 0.05
 
 
 def test_a_sliver_of_the_object_is_not_enough_to_relocalize(poses):
