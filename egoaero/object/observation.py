@@ -13,7 +13,7 @@ import cv2
 import numpy as np
 from scipy.spatial import cKDTree
 
-from egoaero.geometry.camera import backproject, depth_to_points_and_normals
+from egoaero.geometry.camera import backproject, depth_to_points_and_normals, project
 from egoaero.geometry.distance import distance_to_mask
 
 
@@ -77,13 +77,10 @@ class SceneView:
         """The share of the (N,3) camera-frame `points` (metres) in front of the camera and inside the image that
         land on a clear block whose depth is beyond theirs less `tol` metres (0 without such points). Points over
         the masks or behind a closer surface (an occluder) are not evidence either way."""
-        z = points[:, 2]
-        front = z > 1e-6
-        zs = np.where(front, z, 1.0)
-        u = (self.K[0, 0] * points[:, 0] / zs + self.K[0, 2]) // self.stride
-        v = (self.K[1, 1] * points[:, 1] / zs + self.K[1, 2]) // self.stride
+        uv, z = project(points, self.K)  # NaN for points behind the camera: never inside below
+        u, v = uv[:, 0] // self.stride, uv[:, 1] // self.stride
         rows, cols = self.depth.shape
-        inside = front & (u >= 0) & (v >= 0) & (u < cols) & (v < rows)
+        inside = (u >= 0) & (v >= 0) & (u < cols) & (v < rows)
         if not inside.any():
             return 0.0
         d = self.depth[v[inside].astype(np.int64), u[inside].astype(np.int64)]

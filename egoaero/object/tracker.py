@@ -352,9 +352,10 @@ class MemoryPoolTracker:
                 solution = self._optimize(obs, feats, initial, memory, references, coarse.pose, firm)
             pose = solution.poses[0]
             residual, inliers = solution.geo_rms_mm, self._inlier_ratio(solution, obs.sample.size)
-            reason = self._check(pose, predicted, residual, inliers, gap,
-                                 relocalizing and not (carried is not None and initial is carried),
-                                 self._seen_through(obs, pose))
+            # The re-localisation checks (the seen-through share among them, projected only where it is judged).
+            strict = relocalizing and not (carried is not None and initial is carried)
+            reason = self._check(pose, predicted, residual, inliers, gap, strict,
+                                 self._seen_through(obs, pose) if strict else 0.0)
             if reason and reason != "pose_jump":
                 continue
             # Equally good fits: the one more feature matches agree with wins (evidence beats a prior; judged at

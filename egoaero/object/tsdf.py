@@ -488,7 +488,8 @@ class TSDFVolume:
         # falls towards zero at an occluder's silhouette: its band there would pass for surface along the whole
         # frustum of the hand's outline.
         inside, _, known = self.sdf_and_gradient(p - self.voxel_size * normals)
-        p, normals = p[known & (inside < 0)], normals[known & (inside < 0)]
+        solid = known & (inside < 0)
+        p, normals = p[solid], normals[solid]
         keep = even_stride(len(p), max_points)
         p, normals = p[keep], normals[keep]
         return p, normals
