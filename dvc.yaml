@@ -86,6 +86,7 @@ stages:
       cmd: python stages/reconstruct_object.py ${item.path} runs/${key}
       deps:
         - ${item.path}
+        - runs/${key}/hand
         - runs/${key}/track_object
         - stages/reconstruct_object.py
         - egoaero/recon

@@ -309,9 +309,22 @@ recon:
       rgb: 0.1
       eik: 0.1
       support: 1.0
+      sym: 3.0
     refine_poses: true
     pose_learning_rate: 0.001
     pose_warmup: 0.2
+    symmetry:
+      enabled: true
+      bin_mm: 4.0
+      min_bin_points: 20
+      min_arc_deg: 120.0
+      inlier_mm: 1.5
+      min_inliers: 0.6
+      turns: 24
+      carve_margin_mm: 2.0
+      max_carved: 0.1
+      max_points: 6000
+      seed: 0
     device: cpu
     seed: 0
   support:

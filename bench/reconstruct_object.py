@@ -54,14 +54,17 @@ def worker(seq_dir: Path, run_dir: Path, method: str, poses: str, out: Path, ove
     from egoaero.io import Sequence
     from egoaero.metrics import mesh_metrics
     from egoaero.pipeline import outputs
+    from egoaero.io.run_layout import RunLayout
     from egoaero.pipeline.reconstruct_object import keyframe_views, recon_config
     from egoaero.pipeline.score import _canonical_to_object
-    from egoaero.pipeline.track_object import tracker_config
+    from egoaero.pipeline.stage import StageContext
+    from egoaero.pipeline.track_object import hand_surface, tracker_config
     from egoaero.recon.reconstruct import coarse_mesh
 
     params = compose([*overrides, f"recon.method={method}"])
-    cfg, observation, score = recon_config(params), tracker_config(params).observation, params["score"]
+    cfg, tracker, score = recon_config(params), tracker_config(params), params["score"]
     seq = Sequence.open(seq_dir)
+    hand = hand_surface(StageContext(seq_dir, RunLayout(run_dir), params, stage="reconstruct_object"), seq, tracker)
     gt = seq.gt.object_poses
     with np.load(run_dir / outputs.OBJECT_KEYFRAMES) as kf:
         frames, tracked = kf["frames"], kf["poses"]
@@ -71,8 +74,8 @@ def worker(seq_dir: Path, run_dir: Path, method: str, poses: str, out: Path, ove
         row["error"] = "the tracker kept no keyframe"
     else:
         # Ground-truth poses put the canonical frame on the object frame; tracked ones need the score's alignment.
-        views = keyframe_views(seq, frames, gt[frames] if poses == "gt" else tracked, observation,
-                               cfg.view_margin_px)
+        views = keyframe_views(seq, frames, gt[frames] if poses == "gt" else tracked, tracker.observation,
+                               cfg.view_margin_px, hand)
         t0 = time.perf_counter()
         mesh, _ = coarse_mesh(views, cfg)
         row["seconds"] = round(time.perf_counter() - t0, 2)

@@ -129,6 +129,9 @@ class ObjectObservation:
         depth_ratio: fraction of object pixels with valid depth, 0-1.
         hand_occlusion: hand pixels touching the object region / (object + those hand pixels), 0-1.
         scene: the full frame around the object (SceneView), None for an empty observation.
+        bled: (h,w) bool object-mask pixels on the hand's surface (stage hand's mesh: the hand bled into a ragged
+            mask; the depth filter cannot say, a large object's own depth spans more); None for an empty
+            observation.
     """
 
     index: int
@@ -147,6 +150,7 @@ class ObjectObservation:
     depth_ratio: float
     hand_occlusion: float
     scene: SceneView | None = field(default=None, repr=False)
+    bled: np.ndarray | None = field(default=None, repr=False)
     features: object | None = field(default=None, repr=False)  # filled by the coarse stage (FrameFeatures)
 
     @property
@@ -200,7 +204,8 @@ class ObjectObservation:
     def nbytes(self) -> int:
         """Bytes held by the observation's arrays, the derived ones computed so far included."""
         own = (self.gray, self.depth, self.points, self.normals, self.object_mask, self.hand_mask, self.valid,
-               self.sample) + (() if self.scene is None else (self.scene.depth,))
+               self.sample) + (() if self.scene is None else (self.scene.depth,)) + (
+                   () if self.bled is None else (self.bled,))
         derived = [a for name in ("_flat64", "silhouette") for a in self.__dict__.get(name, ())]
         return sum(a.nbytes for a in (*own, *derived))
 
@@ -310,8 +315,8 @@ def _cut(index: int, rgb: np.ndarray, depth: np.ndarray, K: np.ndarray, obj: np.
     core = cv2.erode(o.astype(np.uint8), _disk(erode_px)).astype(bool) if erode_px > 0 else o
     depth_ok = d > 0
     valid = core & depth_ok & normal_ok
-    if on_hand is not None:
-        valid &= ~on_hand[crop]
+    bled = np.zeros_like(o) if on_hand is None else o & on_hand[crop]
+    valid &= ~bled
     if valid.any():
         # Hand or background pixels bleeding into a ragged mask sit at other depths than the object body.
         median = np.median(d[valid])
@@ -324,7 +329,8 @@ def _cut(index: int, rgb: np.ndarray, depth: np.ndarray, K: np.ndarray, obj: np.
     flat = flat[even_stride(flat.size, cfg.sample_points)]  # spatially uniform over the valid pixels
     gray = cv2.cvtColor(np.ascontiguousarray(rgb[crop]), cv2.COLOR_RGB2GRAY)
     return ObjectObservation(index, (int(r0), int(c0)), Kc, (W, H), gray, d, points.astype(np.float32),
-                             normals.astype(np.float32), o, h, valid, flat, area, depth_ratio, hand_occlusion)
+                             normals.astype(np.float32), o, h, valid, flat, area, depth_ratio, hand_occlusion,
+                             bled=bled)
 
 
 def canonical_pose(obs: ObjectObservation) -> np.ndarray:

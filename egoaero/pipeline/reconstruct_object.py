@@ -18,11 +18,11 @@ import trimesh
 
 from egoaero.config import ConfigError, build_section
 from egoaero.io import Sequence, SequenceError, atomic_write_json
-from egoaero.object.observation import ObservationConfig, observe
+from egoaero.object.observation import HandSurface, ObservationConfig, observe
 from egoaero.object.result import TrackStatus
 from egoaero.pipeline import outputs
 from egoaero.pipeline.stage import Stage, StageContext
-from egoaero.pipeline.track_object import tracker_config
+from egoaero.pipeline.track_object import hand_surface, tracker_config
 from egoaero.recon.neural_field import View
 from egoaero.recon.reconstruct import ReconConfig, coarse_mesh, decompose, mesh_stats, refine
 
@@ -33,18 +33,21 @@ def recon_config(params: dict[str, Any]) -> ReconConfig:
 
 
 def keyframe_views(seq: Sequence, frames: np.ndarray, poses: np.ndarray, cfg: ObservationConfig,
-                   margin_px: int) -> list[View]:
-    """The keyframes' object regions, cut as the tracker cuts them but with `margin_px` around the object (the
-    space a view can show empty ends at its crop), with their optimized object-to-camera poses."""
+                   margin_px: int, hand: HandSurface | None = None) -> list[View]:
+    """The keyframes' object regions, cut as the tracker cuts them (with stage hand's mesh `hand`, when given)
+    but with `margin_px` around the object (the space a view can show empty ends at its crop), with their
+    optimized object-to-camera poses. Object-mask pixels on the hand's surface (bled into a ragged mask) are
+    occluders in the view: a surface there would bloat the field."""
     cfg = dataclasses.replace(cfg, margin_px=margin_px)
     views = []
     for i, pose in zip(frames, poses):
         obs = observe(int(i), seq.rgb(int(i)), seq.depth(int(i)), seq.K, seq.object_mask(int(i)),
-                      seq.hand_mask(int(i)), cfg)
+                      seq.hand_mask(int(i)), cfg, None if hand is None else hand.at(int(i)))
         if obs.empty:
             continue
-        views.append(View(obs.depth, obs.K, np.asarray(pose, float), obs.object_mask, obs.hand_mask, obs.gray,
-))
+        bled = np.zeros_like(obs.object_mask) if obs.bled is None else obs.bled
+        views.append(View(obs.depth, obs.K, np.asarray(pose, float), obs.object_mask & ~bled,
+                          obs.hand_mask | bled, obs.gray))
     return views
 
 
@@ -82,7 +85,7 @@ def _reconstruct_object(ctx: StageContext) -> dict[str, Any]:
     cfg = recon_config(ctx.params)
     if cfg.method == "cad":
         return _write_meshes(ctx, cfg, _oracle_mesh(ctx, cfg), None, None, {"keyframes": 0}, {})
-    observation = tracker_config(ctx.params).observation
+    tracker = tracker_config(ctx.params)
     path = ctx.need(outputs.OBJECT_KEYFRAMES)
     with np.load(path) as kf:
         frames, poses = kf["frames"], kf["poses"]
@@ -97,7 +100,8 @@ def _reconstruct_object(ctx: StageContext) -> dict[str, Any]:
     frames, poses = _with_tracked_frames(ctx, frames, poses, cfg.frame_stride)
     seq = Sequence.open(ctx.sequence)
     t0 = time.perf_counter()
-    views = keyframe_views(seq, frames, poses, observation, cfg.view_margin_px)
+    views = keyframe_views(seq, frames, poses, tracker.observation, cfg.view_margin_px,
+                           hand_surface(ctx, seq, tracker))
     t1 = time.perf_counter()
     coarse, info = coarse_mesh(views, cfg)
     t2 = time.perf_counter()

@@ -92,9 +92,10 @@ def _hand_prior(ctx: StageContext, seq: Sequence, cfg: TrackerConfig) -> HandMot
     return HandMotionPrior(joints, valid & ~interpolated, cfg.hand_prior)
 
 
-def _hand_surface(ctx: StageContext, seq: Sequence, cfg: TrackerConfig) -> HandSurface | None:
-    """Stage hand's corrected mesh for observe()'s hand pixels (None with tracker.observation.hand_surface_mm 0).
-    Frames the hand stage only interpolated are left to the masks."""
+def hand_surface(ctx: StageContext, seq: Sequence, cfg: TrackerConfig) -> HandSurface | None:
+    """Stage hand's corrected mesh for observe()'s hand pixels (None with tracker.observation.hand_surface_mm 0);
+    track_object's frames and reconstruct_object's keyframe views are cut with it. Frames the hand stage only
+    interpolated are left to the masks."""
     if cfg.observation.hand_surface_mm <= 0:
         return None
     instead = "or set tracker.observation.hand_surface_mm=0"
@@ -196,7 +197,7 @@ def _track_object(ctx: StageContext) -> dict[str, Any]:
         plane = table_plane(ctx) if camera is not None else None
         out = track_sequence(seq, cfg, progress_printer("track_object"), camera,
                              None if plane is None else plane.normal, _hand_prior(ctx, seq, cfg),
-                             _hand_surface(ctx, seq, cfg))
+                             hand_surface(ctx, seq, cfg))
     atomic_save_npy(ctx.output(outputs.OBJECT_POSES), out.poses)
     atomic_save_npy(ctx.output(outputs.OBJECT_VALID), out.valid)
     atomic_save_npy(ctx.output(outputs.OBJECT_STATUS), out.status)

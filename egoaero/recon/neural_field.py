@@ -39,6 +39,7 @@ from skimage.measure import marching_cubes
 from egoaero.geometry import se3
 from egoaero.geometry.plane import Plane
 from egoaero.object.field import FieldSample
+from egoaero.recon.symmetry import Revolution, SymmetryConfig, revolution_prior
 
 
 @dataclass(frozen=True)
@@ -49,6 +50,7 @@ class LossWeights:
     rgb: float = 0.1
     eik: float = 0.1
     support: float = 1.0
+    sym: float = 3.0
 
 
 @dataclass(frozen=True)
@@ -73,6 +75,7 @@ class NeuralFieldConfig:
     refine_poses: bool = True     # jointly refine the keyframe poses (all but the first, which anchors the frame)
     pose_learning_rate: float = 1e-3
     pose_warmup: float = 0.2      # share of the iterations the field trains alone before the poses move
+    symmetry: SymmetryConfig = field(default_factory=SymmetryConfig)
     device: str = "cpu"
     seed: int = 0
 
@@ -208,6 +211,8 @@ class NeuralObjectField:
         self.losses: dict[str, float] = {}
         # (V,4,4) object-to-camera poses of the views after the joint refinement (the input poses without it).
         self.view_poses = np.zeros((0, 4, 4))
+        # The surface of revolution whose turned points supervised the unseen surface (L_sym), or None.
+        self.symmetry: Revolution | None = None
         self._trained = False
 
     # -- the SDF -------------------------------------------------------------------------------------------------
@@ -280,7 +285,13 @@ class NeuralObjectField:
         half = 0.5 * float((hi - lo).max()) * (1.0 + cfg.margin) + cfg.truncation
         radius = 0.5 * float(np.median(np.linalg.norm(surface - center, axis=1)))
         field_ = cls(cfg, center, half, radius, axes)
-        field_._train(rays, support, field_._hull(views), np.stack([v.pose for v in views]))
+        hull = field_._hull(views)
+
+        def seen_past(points: np.ndarray) -> np.ndarray:
+            x = torch.as_tensor(points, dtype=torch.float32, device=field_.device)
+            return field_._carved(x, hull).cpu().numpy()
+        field_.symmetry = revolution_prior(surface, axes, seen_past, cfg.symmetry)
+        field_._train(rays, support, hull, np.stack([v.pose for v in views]))
         return field_
 
     def _hull(self, views: list[View]) -> list[tuple[torch.Tensor, ...]]:
@@ -373,6 +384,7 @@ class NeuralObjectField:
         def beyond_support(x: torch.Tensor) -> torch.Tensor:
             """(..., 3) points -> (...) their largest signed distance beyond a support plane (> 0: outside)."""
             return (x @ planes_n.T + planes_d).amax(dim=-1)
+        sym = None if self.symmetry is None or not len(self.symmetry.points) else T(self.symmetry.points)
         sums: dict[str, float] = {}
         for step in range(cfg.iterations):
             pick = idx_obj[torch.randint(len(idx_obj), (n_obj,), generator=gen)]
@@ -462,7 +474,13 @@ class NeuralObjectField:
                 if (beyond > 0).any():
                     sp, _ = self._sdf_torch(xs[beyond > 0])
                     terms["support"] = (torch.relu(beyond[beyond > 0] - sp) / tr).pow(2).mean()
-            weight = {"surf": w.surf, "rgb": w.rgb, "free": w.free, "free_bg": w.free, "occ": w.occ,
+            if sym is not None:
+                # L_sym: the observed surface turned about its axis of revolution is on the zero level set
+                # (canonical points: the views' pose corrections do not move them).
+                xs_ = sym[torch.randint(len(sym), (cfg.rays_per_step // 4,), generator=gen)]
+                ss, _ = self._sdf_torch(xs_)
+                terms["sym"] = (ss / tr).pow(2).mean()
+            weight = {"sym": w.sym, "surf": w.surf, "rgb": w.rgb, "free": w.free, "free_bg": w.free, "occ": w.occ,
                       "eik": w.eik, "support": w.support, "bound": w.free, "hull": w.free}
             loss = sum(weight[k] * v for k, v in terms.items())
             opt.zero_grad()

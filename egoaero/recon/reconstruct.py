@@ -18,6 +18,7 @@ from egoaero.object.tsdf import TSDFVolume
 from egoaero.recon.align import AlignConfig, AlignResult, align_similarity
 from egoaero.recon.neural_field import NeuralFieldConfig, NeuralObjectField, View, extract_mesh
 from egoaero.recon.support import SupportConfig, table_support
+from egoaero.recon.symmetry import Revolution
 
 # "cad" is no reconstruction: the oracle mesh of gt/ with the oracle poses (tracker.method=gt), the paper's
 # "with object CAD" row (egoaero.pipeline.reconstruct_object)
@@ -93,12 +94,22 @@ def coarse_mesh(views: list[View], cfg: ReconConfig) -> tuple[trimesh.Trimesh, d
         fieldn = NeuralObjectField.fit(views, cfg.neural, planes)
         mesh = extract_mesh(fieldn, cfg.mesh_resolution)
         info: dict[str, Any] = {"losses": fieldn.losses, "support_planes": len(planes),
-                                "pose_refinement": _corrections(views, fieldn.view_poses)}
+                                "pose_refinement": _corrections(views, fieldn.view_poses),
+                                "symmetry": _symmetry(fieldn.symmetry)}
     else:
         mesh, info = _tsdf_mesh(views, cfg.tsdf), {}
     if mesh is None or len(mesh.faces) == 0:
         raise ValueError(f"recon.method={cfg.method}: the keyframes gave no surface")
     return clean(mesh), info
+
+
+def _symmetry(rev: Revolution | None) -> dict[str, Any] | None:
+    """What the surface-of-revolution prior found (canonical frame), or None where it was not used."""
+    if rev is None:
+        return None
+    return {"axis": np.round(rev.axis, 4).tolist(), "origin_m": np.round(rev.origin, 5).tolist(),
+            "inlier_share": round(float(rev.inliers.mean()), 3), "spread_mm": round(rev.rms_mm, 2),
+            "points": int(len(rev.points))}
 
 
 def _corrections(views: list[View], refined: np.ndarray) -> dict[str, float]:

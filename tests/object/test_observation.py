@@ -113,3 +113,25 @@ def test_the_scene_view_tells_a_model_seen_through_from_one_hidden_behind_an_occ
     outside = at([(W + 50, 100)])
     assert scene.seen_through(np.vstack([table, on_object, outside]), 0.01) == 0.5
     assert observe(0, rgb, depth, K_DEFAULT, np.zeros((H, W), bool), hand, cfg).scene is None
+
+
+def test_the_bled_pixels_are_those_on_the_hand():
+    """`bled`: the mask's pixels on the hand's surface (its mesh); reconstruct_object's views make them
+    occluders. None of the body's pixels, nor those of a deep object's far end (the depth filter's business)."""
+    from egoaero.geometry.camera import backproject
+
+    cfg = ObservationConfig()
+    rgb, depth, mask = plane_frame(0.6, slice(80, 140), slice(100, 160))
+    depth[80:140, 130:146] = 0.59  # a hand band in front of the object, inside the mask, missed by the hand mask
+    depth[80:140, 100:106] = 0.75  # the object's far end, beyond the depth filter
+    grid = (np.arange(H)[:, None] % 4 == 0) & (np.arange(W)[None] % 4 == 0)
+    vertices, _ = backproject(depth, K_DEFAULT, (depth < 0.595) & grid)
+    obs = observe(0, rgb, depth, K_DEFAULT, mask, None, cfg, vertices)
+    r0, c0 = obs.offset
+    bled = np.zeros((H, W), bool)
+    bled[r0:r0 + obs.bled.shape[0], c0:c0 + obs.bled.shape[1]] = obs.bled
+    band = np.zeros((H, W), bool)
+    band[80:140, 130:146] = True
+    assert not (bled & ~band).any()
+    assert bled.sum() > 0.8 * band.sum()  # mesh vertices 4 px apart
+    assert observe(0, rgb, depth, K_DEFAULT, mask, None, cfg).bled.sum() == 0  # no mesh: no evidence

@@ -78,7 +78,7 @@ def test_the_palm_prior_comes_from_the_hand_stage_corrected_joints(tmp_path):
     assert _hand_prior(ctx, seq, tracker_config(compose(["tracker.hand_prior.enabled=false"]))) is None
 
 
-def test_the_hand_surface_comes_from_the_hand_stage_mesh(tmp_path):
+def test_thehand_surface_comes_from_the_hand_stage_mesh(tmp_path):
     """Stage hand's corrected vertices, at the frames it found the hand (not interpolated); a missing or
     mis-shaped file names itself and the option that does without it."""
     from types import SimpleNamespace
@@ -88,7 +88,7 @@ def test_the_hand_surface_comes_from_the_hand_stage_mesh(tmp_path):
     from egoaero.io import RunLayout, SequenceError
     from egoaero.pipeline import outputs
     from egoaero.pipeline.stage import StageContext
-    from egoaero.pipeline.track_object import _hand_surface
+    from egoaero.pipeline.track_object import hand_surface
 
     T = 4
     seq = SimpleNamespace(num_frames=T)
@@ -100,13 +100,13 @@ def test_the_hand_surface_comes_from_the_hand_stage_mesh(tmp_path):
     np.save(run / outputs.HAND_VALID, np.array([True, True, False, True]))
     np.save(run / outputs.HAND_INTERPOLATED, np.array([False, False, False, True]))
     with pytest.raises(SequenceError, match="hand/vertices.npy.*hand_surface_mm=0"):
-        _hand_surface(ctx, seq, cfg)
+        hand_surface(ctx, seq, cfg)
     vertices = np.random.default_rng(0).normal(size=(T, 30, 3)).astype(np.float32)
     np.save(run / outputs.HAND_VERTICES, vertices)
-    surface = _hand_surface(ctx, seq, cfg)
+    surface = hand_surface(ctx, seq, cfg)
     assert surface is not None and [surface.at(t) is not None for t in range(T)] == [True, True, False, False]
     np.testing.assert_allclose(surface.at(1), vertices[1])
     np.save(run / outputs.HAND_VERTICES, vertices[:, :, :2])
     with pytest.raises(SequenceError, match=r"hand/vertices.npy.*expected \(4, V, 3\).*rerun stage hand"):
-        _hand_surface(ctx, seq, cfg)
-    assert _hand_surface(ctx, seq, tracker_config(compose(["tracker.observation.hand_surface_mm=0"]))) is None
+        hand_surface(ctx, seq, cfg)
+    assert hand_surface(ctx, seq, tracker_config(compose(["tracker.observation.hand_surface_mm=0"]))) is None

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import trimesh
 
 from egoaero.geometry import se3, so3
 from egoaero.geometry.plane import Plane
@@ -121,3 +122,27 @@ def test_the_support_plane_bounds_the_unseen_underside(views):
     mesh = clean(extract_mesh(field, resolution=64))
     step = 2 * field.half_extent / 63
     assert mesh.bounds[0, 2] > floor - step, (mesh.bounds, step)
+
+
+def test_a_cylinder_seen_from_one_side_is_completed_behind_its_axis():
+    cylinder = trimesh.creation.cylinder(radius=0.033, height=0.12, sections=48)
+    out = []
+    for az in (-30, 0, 30):  # three views from the front (-y), 35 deg above: the back half is never seen
+        a, e = np.radians(az - 90), np.radians(35)
+        T = _look_at(0.4 * np.array([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)]))
+        depth, mask = render_depth(cylinder, T, K_DEFAULT)
+        out.append(View(depth, K_DEFAULT, T, mask))
+    back = cylinder.sample(3000, seed=0)
+    back = back[(back[:, 1] > 0.02) & (np.abs(back[:, 2]) < 0.05)]  # the wall behind the axis
+
+    def back_error_mm(cfg: NeuralFieldConfig) -> tuple[float, NeuralObjectField]:
+        field = NeuralObjectField.fit(out, cfg)
+        mesh = clean(extract_mesh(field, resolution=64))
+        return 1e3 * float(np.median(trimesh.proximity.closest_point(mesh, back)[1])), field
+
+    with_prior, field = back_error_mm(FAST)
+    without, _ = back_error_mm(dataclasses.replace(FAST, symmetry=dataclasses.replace(FAST.symmetry,
+                                                                                       enabled=False)))
+    assert field.symmetry is not None and abs(field.symmetry.axis[2]) > 0.99
+    # Measured: the back wall 0.87 mm off (median) with the prior, 8.2 mm without (closed a few mm behind the axis).
+    assert with_prior < 2.5 and without > 2 * with_prior, (with_prior, without)

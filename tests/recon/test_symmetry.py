@@ -1,0 +1,105 @@
+"""The surface-of-revolution prior on generated partial surfaces: a cylinder's and a cup's unseen back is found,
+a box, a half cylinder and a cup's handle are not turned."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from egoaero.recon.symmetry import SymmetryConfig, revolution_prior
+
+CFG = SymmetryConfig()
+AXES = np.eye(3)  # the field's natural axes: z up
+RADIUS = 0.033
+
+
+def _cylinder_front(rng: np.random.Generator, n: int = 6000, arc_deg: float = 170.0, tilt_deg: float = 0.0,
+                    noise: float = 3e-4) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Points on the front `arc_deg` of a cylinder (radius 33 mm, height 0.2 m) about an axis through
+    (0.01, -0.02, 0) tilted by tilt_deg about x; returns points, the axis origin and direction."""
+    a = np.radians(rng.uniform(-arc_deg / 2, arc_deg / 2, n)) - np.pi / 2  # facing a camera at -y
+    h = rng.uniform(-0.1, 0.1, n)
+    p = np.stack([RADIUS * np.cos(a), RADIUS * np.sin(a), h], axis=1) + rng.normal(0, noise, (n, 3))
+    t = np.radians(tilt_deg)
+    R = np.array([[1, 0, 0], [0, np.cos(t), -np.sin(t)], [0, np.sin(t), np.cos(t)]])
+    origin = np.array([0.01, -0.02, 0.0])
+    return p @ R.T + origin, origin, R[:, 2]
+
+
+def _never_seen_past(points: np.ndarray) -> np.ndarray:
+    return np.zeros(len(points), bool)
+
+
+def _distance_to_axis(points: np.ndarray, origin: np.ndarray, axis: np.ndarray) -> np.ndarray:
+    rel = points - origin
+    return np.linalg.norm(rel - np.outer(rel @ axis, axis), axis=1)
+
+
+def test_a_cylinder_seen_from_the_front_gets_its_back():
+    rng = np.random.default_rng(0)
+    surface, origin, axis = _cylinder_front(rng, tilt_deg=4.0)
+    prior = revolution_prior(surface, AXES, _never_seen_past, CFG)
+    assert prior is not None
+    assert np.degrees(np.arccos(abs(prior.axis @ axis))) < 1.0
+    assert _distance_to_axis(prior.origin[None], origin, axis)[0] < 1e-3
+    assert prior.inliers.mean() > 0.95
+    r = _distance_to_axis(prior.points, origin, axis)
+    assert np.percentile(np.abs(r - RADIUS), 95) < 1.5e-3
+    # the back the camera never saw (y > axis) is covered
+    back = (prior.points - origin)[:, 1] > 0.02
+    assert back.mean() > 0.3
+
+
+def test_a_cylinder_lying_on_the_table_is_turned_about_its_long_axis():
+    rng = np.random.default_rng(1)
+    surface, _, _ = _cylinder_front(rng)
+    lying = surface[:, [2, 0, 1]]  # the cylinder's axis along x, the camera still in front
+    prior = revolution_prior(lying, AXES, _never_seen_past, CFG)
+    assert prior is not None and abs(prior.axis[0]) > 0.999
+
+
+def test_a_box_is_no_surface_of_revolution():
+    rng = np.random.default_rng(2)
+    half = np.array([0.04, 0.03, 0.05])
+    faces = []
+    for axis, sign in [(0, -1), (1, -1), (2, 1)]:  # the three faces a camera in front, left and above sees
+        p = rng.uniform(-half, half, (3000, 3))
+        p[:, axis] = sign * half[axis]
+        faces.append(p)
+    surface = np.concatenate(faces) + rng.normal(0, 3e-4, (9000, 3))
+
+    def outside_box(points: np.ndarray) -> np.ndarray:
+        return np.any(np.abs(points) > half + 1e-3, axis=1)
+    assert revolution_prior(surface, AXES, outside_box, CFG) is None
+
+
+def test_space_the_views_saw_past_overrules_the_prior():
+    # A half cylinder (a trough standing upright): the front is all there is, the views saw past its back.
+    rng = np.random.default_rng(3)
+    surface, origin, _ = _cylinder_front(rng)
+
+    def behind_axis(points: np.ndarray) -> np.ndarray:
+        return points[:, 1] > origin[1] + 2e-3
+    assert revolution_prior(surface, AXES, behind_axis, CFG) is None
+    assert revolution_prior(surface, AXES, _never_seen_past, CFG) is not None
+
+
+def test_a_cups_handle_is_not_turned_into_a_ring():
+    rng = np.random.default_rng(4)
+    body, origin, axis = _cylinder_front(rng, n=8000, arc_deg=200.0)
+    t = rng.uniform(-np.pi / 2, np.pi / 2, 800)  # a handle: a half ring sticking out at -x, in the x-z plane
+    handle = origin + np.stack([-RADIUS - 0.02 - 0.02 * np.cos(t), rng.normal(0, 0.003, 800), 0.04 * np.sin(t)], 1)
+    prior = revolution_prior(np.concatenate([body, handle]), AXES, _never_seen_past, CFG)
+    assert prior is not None
+    assert not prior.inliers[len(body):].any()
+    r = _distance_to_axis(prior.points, origin, axis)
+    assert np.mean(r > RADIUS + 0.005) < 0.01
+
+
+def test_the_prior_is_deterministic_and_can_be_switched_off():
+    rng = np.random.default_rng(5)
+    surface, _, _ = _cylinder_front(rng)
+    a = revolution_prior(surface, AXES, _never_seen_past, CFG)
+    b = revolution_prior(surface, AXES, _never_seen_past, CFG)
+    assert a is not None and b is not None and np.array_equal(a.points, b.points)
+    off = SymmetryConfig(enabled=False)
+    assert revolution_prior(surface, AXES, _never_seen_past, off) is None
