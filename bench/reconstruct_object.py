@@ -52,9 +52,9 @@ def worker(seq_dir: Path, run_dir: Path, method: str, poses: str, out: Path, ove
 
     from egoaero.config import compose
     from egoaero.io import Sequence
+    from egoaero.io.run_layout import RunLayout
     from egoaero.metrics import mesh_metrics
     from egoaero.pipeline import outputs
-    from egoaero.io.run_layout import RunLayout
     from egoaero.pipeline.reconstruct_object import keyframe_views, recon_config
     from egoaero.pipeline.score import _canonical_to_object
     from egoaero.pipeline.stage import StageContext

@@ -74,6 +74,13 @@ def _basis(axis: np.ndarray) -> np.ndarray:
     return np.column_stack([e1, np.cross(axis, e1)])
 
 
+def _split(points: np.ndarray, origin: np.ndarray, axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(N,3) points -> (N,) height along the unit axis through origin and (N,3) radial offsets from it."""
+    rel = points - origin
+    h = rel @ axis
+    return h, rel - np.outer(h, axis)
+
+
 def _coverage_deg(angles: np.ndarray, sectors: int = 24) -> float:
     """How much of the circle (degrees) (n,) angles (radians) cover, in sectors of 360/sectors degrees: a ring's
     arc covers its span, two small clusters far apart (a line crossing a circle twice) only their sectors."""
@@ -158,14 +165,13 @@ def _on_revolution(surface: np.ndarray, origin: np.ndarray, axis: np.ndarray, cf
 
 def _turned(points: np.ndarray, origin: np.ndarray, axis: np.ndarray, turns: int) -> np.ndarray:
     """(turns-1)*N copies of (N,3) points turned about the axis by k*360/turns degrees, k = 1..turns-1."""
-    rel = points - origin
-    h = rel @ axis
-    radial = rel - np.outer(h, axis)
+    h, radial = _split(points, origin, axis)
+    on_axis = origin + np.outer(h, axis)
     side = np.cross(axis, radial)
     out = []
     for k in range(1, turns):
         a = 2 * np.pi * k / turns
-        out.append(origin + np.outer(h, axis) + np.cos(a) * radial + np.sin(a) * side)
+        out.append(on_axis + np.cos(a) * radial + np.sin(a) * side)
     return np.concatenate(out) if out else np.zeros((0, 3))
 
 
@@ -192,8 +198,7 @@ def revolution_prior(surface: np.ndarray, axes: np.ndarray, seen_past: Callable[
         return None
     # A plane fits a circle of any large radius: the axis must lie within the observed surface's reach (a half
     # cylinder seen from the front spans its diameter across the axis, twice its radius).
-    rel = surface[best.inliers] - best.origin
-    radial = rel - np.outer(rel @ best.axis, best.axis)
+    _, radial = _split(surface[best.inliers], best.origin, best.axis)
     span = np.ptp(radial @ _basis(best.axis), axis=0).max()
     if np.linalg.norm(radial, axis=1).max() > span:
         return None
@@ -204,8 +209,7 @@ def revolution_prior(surface: np.ndarray, axes: np.ndarray, seen_past: Callable[
     copies = _turned(on, best.origin, best.axis, cfg.turns)
     # The carving test a little inside each copy: a copy exactly on a true surface the views grazed would read
     # "seen past" from depth noise alone.
-    rel = copies - best.origin
-    radial = rel - np.outer(rel @ best.axis, best.axis)
+    _, radial = _split(copies, best.origin, best.axis)
     rho = np.linalg.norm(radial, axis=1, keepdims=True)
     probe = copies - radial / np.maximum(rho, 1e-9) * np.minimum(cfg.carve_margin_mm * 1e-3, 0.5 * rho)
     carved = seen_past(probe)
