@@ -310,7 +310,7 @@ recon:
       eik: 0.1
       support: 1.0
       sym: 3.0
-    refine_poses: true
+    refine_poses: false
     pose_learning_rate: 0.001
     pose_warmup: 0.2
     symmetry:
@@ -320,10 +320,12 @@ recon:
       min_arc_deg: 120.0
       inlier_mm: 1.5
       min_inliers: 0.6
+      sphere_min_inliers: 0.8
       turns: 24
       carve_margin_mm: 2.0
       max_carved: 0.1
       max_points: 6000
+      normal_neighbours: 16
       seed: 0
     device: cpu
     seed: 0

@@ -23,7 +23,8 @@ neural:                    # Omega_theta: positional encoding + MLP (SDF residua
   margin: 0.2              # the field's cube: the observed extent grown by 20%
   hull_band_px: 2          # background pixels this close to the silhouette carve nothing (pose error)
   weights: {surf: 10.0, free: 1.0, occ: 1.0, rgb: 0.1, eik: 0.1, support: 1.0, sym: 3.0}
-  refine_poses: true       # refine the keyframe poses jointly with the field (the first keyframe anchors)
+  refine_poses: false      # refine the keyframe poses jointly with the field (the first keyframe anchors);
+                           # off: on the hard sets it moved poses up to 28 mm (bottle: 1.28 -> 2.37 mm Chamfer)
   pose_learning_rate: 0.001
   pose_warmup: 0.2         # share of the iterations before the poses move
   symmetry:                # the unseen surface of a surface of revolution (egoaero.recon.symmetry): L_sym
@@ -33,10 +34,12 @@ neural:                    # Omega_theta: positional encoding + MLP (SDF residua
     min_arc_deg: 120.0     # a cross-section cell on it covers this much of its circle about the axis
     inlier_mm: 1.5         # on the surface of revolution: within this of the cross-section's circle ...
     min_inliers: 0.6       # ... this share of the observed surface, or no prior
+    sphere_min_inliers: 0.8  # this share within inlier_mm of one sphere: the whole sphere is the prior (a ball)
     turns: 24              # the inliers turned by 15 deg steps
     carve_margin_mm: 2.0   # copies tested this far inside their circle against the views' free space ...
     max_carved: 0.1        # ... more than this share seen past: no prior
     max_points: 6000
+    normal_neighbours: 16  # normals for the axis the surface normals meet (tilted objects): PCA of neighbours
     seed: 0
   device: cpu              # torch device (cuda when there is one)
   seed: 0

@@ -72,7 +72,7 @@ class NeuralFieldConfig:
     margin: float = 0.2           # bounding box grown by this share of its size
     hull_band_px: int = 2         # background pixels this close to the silhouette carve nothing
     weights: LossWeights = field(default_factory=LossWeights)
-    refine_poses: bool = True     # jointly refine the keyframe poses (all but the first, which anchors the frame)
+    refine_poses: bool = False    # jointly refine the keyframe poses (all but the first, which anchors the frame)
     pose_learning_rate: float = 1e-3
     pose_warmup: float = 0.2      # share of the iterations the field trains alone before the poses move
     symmetry: SymmetryConfig = field(default_factory=SymmetryConfig)
@@ -115,6 +115,20 @@ class _Rays:
     kind: np.ndarray
     gray: np.ndarray
     view: np.ndarray
+
+
+@dataclass
+class _Hull:
+    """The views stacked for the space tests (V views, crops padded to H x W): intrinsics K (V,3,3) pixels,
+    canonical-to-camera rotations R (V,3,3) and translations t (V,3) metres, depth (V,H,W) metres (0: none), label
+    (V,H,W) one of _OBJECT/_BACKGROUND/_UNKNOWN, size (V,2) each crop's own (h, w)."""
+
+    K: torch.Tensor
+    R: torch.Tensor
+    t: torch.Tensor
+    depth: torch.Tensor
+    label: torch.Tensor
+    size: torch.Tensor
 
 
 def _rays(views: list[View], stride: int) -> _Rays:
@@ -294,26 +308,30 @@ class NeuralObjectField:
         field_._train(rays, support, hull, np.stack([v.pose for v in views]))
         return field_
 
-    def _hull(self, views: list[View]) -> list[tuple[torch.Tensor, ...]]:
-        """Per view, what the space tests need: K (3,3), R (3,3), t (3,), depth (h,w) and label (h,w): object
-        silhouette, background with depth, or unknown (hand, no depth, and a band of `hull_band_px` around the
-        silhouette, so that a pose error of a pixel or two carves no true surface)."""
-        out = []
-        for v in views:
+    def _hull(self, views: list[View]) -> _Hull:
+        """What the space tests need, all views stacked: each view's label is its object silhouette, background
+        with depth, or unknown (hand, no depth, and a band of `hull_band_px` around the silhouette, so that a pose
+        error of a pixel or two carves no true surface)."""
+        H = max(v.depth.shape[0] for v in views)
+        W = max(v.depth.shape[1] for v in views)
+        depth = np.zeros((len(views), H, W), np.float32)
+        label = np.full((len(views), H, W), _UNKNOWN, np.int64)  # the padding: out of the crop, unknown
+        size = np.zeros((len(views), 2), np.int64)
+        for k, v in enumerate(views):
+            h, w = v.depth.shape
             hand = np.zeros_like(v.object_mask) if v.hand_mask is None else v.hand_mask
             band = cv2.dilate(v.object_mask.astype(np.uint8), np.ones((2 * self.cfg.hull_band_px + 1,) * 2,
                                                                           np.uint8)).astype(bool)
             has_depth = np.isfinite(v.depth) & (v.depth > 0)
-            label = np.full(v.depth.shape, _UNKNOWN, np.int64)
-            label[~band & ~hand & has_depth] = _BACKGROUND
-            label[v.object_mask] = _OBJECT
-            depth = np.where(has_depth, v.depth, 0.0)
-            out.append(tuple(torch.as_tensor(a, dtype=torch.float32, device=self.device)
-                             for a in (v.K, v.pose[:3, :3], v.pose[:3, 3], depth))
-                       + (torch.as_tensor(label, device=self.device),))
-        return out
+            label[k, :h, :w][~band & ~hand & has_depth] = _BACKGROUND
+            label[k, :h, :w][v.object_mask] = _OBJECT
+            depth[k, :h, :w] = np.where(has_depth, v.depth, 0.0)
+            size[k] = (h, w)
+        T = lambda a: torch.as_tensor(np.asarray(a, np.float32), device=self.device)  # noqa: E731
+        return _Hull(T([v.K for v in views]), T([v.pose[:3, :3] for v in views]), T([v.pose[:3, 3] for v in views]),
+                     T(depth), torch.as_tensor(label, device=self.device), torch.as_tensor(size, device=self.device))
 
-    def _carved(self, x: torch.Tensor, hull: list[tuple[torch.Tensor, ...]],
+    def _carved(self, x: torch.Tensor, hull: _Hull,
                 correction: tuple[torch.Tensor, torch.Tensor] | None = None) -> torch.Tensor:
         """(N,) bool: points x (N,3) some view sees past — they project onto background whose depth lies behind
         them, or onto the object in front of its surface by more than the truncation (space carving by the depth
@@ -321,27 +339,29 @@ class NeuralObjectField:
 
         Nothing here says a point is inside: views from nearly one direction (the usual egocentric case) leave
         the visual hull unbounded behind the object, and filling it was measured to bloat the mesh."""
-        empty = torch.zeros(len(x), dtype=torch.bool, device=x.device)
         tr = self.cfg.truncation
         c = torch.as_tensor(self.center, dtype=torch.float32, device=x.device)
-        for k, (K, R, t, depth, label) in enumerate(hull):
-            # The refined pose is T_k E_k^-1, E_k = the view's correction about the centre (see _train).
-            xk = x if correction is None else (x - c - correction[1][k]) @ correction[0][k] + c
-            q = xk @ R.T + t
-            z = q[:, 2]
-            front = z > 1e-3
-            zs = torch.where(front, z, torch.ones_like(z))
-            u = torch.round(K[0, 0] * q[:, 0] / zs + K[0, 2]).long()
-            v = torch.round(K[1, 1] * q[:, 1] / zs + K[1, 2]).long()
-            h, w = depth.shape
-            seen = front & (u >= 0) & (v >= 0) & (u < w) & (v < h)
-            uc, vc = u.clamp(0, w - 1), v.clamp(0, h - 1)
-            d, lab = depth[vc, uc], label[vc, uc]
-            past = seen & (((lab == _BACKGROUND) & (z < d)) | ((lab == _OBJECT) & (d > 0) & (z < d - tr)))
-            empty |= past
-        return empty
+        if correction is None:
+            xk = x[None].expand(len(hull.K), -1, -1)
+        else:  # the refined pose is T_k E_k^-1, E_k = the view's correction about the centre (see _train)
+            xk = torch.einsum("vnj,vjk->vnk", x[None] - c - correction[1][:, None], correction[0]) + c
+        q = torch.einsum("vij,vnj->vni", hull.R, xk) + hull.t[:, None]  # (V,N,3) in each camera
+        z = q[..., 2]
+        front = z > 1e-3
+        zs = torch.where(front, z, torch.ones_like(z))
+        K = hull.K
+        u = torch.round(K[:, 0, 0, None] * q[..., 0] / zs + K[:, 0, 2, None]).long()
+        v = torch.round(K[:, 1, 1, None] * q[..., 1] / zs + K[:, 1, 2, None]).long()
+        h, w = hull.size[:, 0, None], hull.size[:, 1, None]
+        seen = front & (u >= 0) & (v >= 0) & (u < w) & (v < h)
+        view = torch.arange(len(K), device=x.device)[:, None]
+        uc = torch.minimum(u.clamp(min=0), w - 1)
+        vc = torch.minimum(v.clamp(min=0), h - 1)
+        d, lab = hull.depth[view, vc, uc], hull.label[view, vc, uc]
+        past = seen & (((lab == _BACKGROUND) & (z < d)) | ((lab == _OBJECT) & (d > 0) & (z < d - tr)))
+        return past.any(dim=0)
 
-    def _train(self, rays: _Rays, support: Sequence[Plane], hull: list[tuple[torch.Tensor, ...]],
+    def _train(self, rays: _Rays, support: Sequence[Plane], hull: _Hull,
                poses: np.ndarray) -> None:
         cfg, dev = self.cfg, self.device
         gen = torch.Generator().manual_seed(cfg.seed)

@@ -109,7 +109,8 @@ def _symmetry(rev: Revolution | None) -> dict[str, Any] | None:
         return None
     return {"axis": np.round(rev.axis, 4).tolist(), "origin_m": np.round(rev.origin, 5).tolist(),
             "inlier_share": round(float(rev.inliers.mean()), 3), "spread_mm": round(rev.rms_mm, 2),
-            "points": int(len(rev.points))}
+            "points": int(len(rev.points)),
+            "sphere_radius_m": None if rev.radius is None else round(rev.radius, 5)}
 
 
 def _corrections(views: list[View], refined: np.ndarray) -> dict[str, float]:

@@ -18,10 +18,12 @@ Written by hand: no maintained library fits a surface of revolution to a partial
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 
 @dataclass(frozen=True)
@@ -34,10 +36,12 @@ class SymmetryConfig:
     min_arc_deg: float = 120.0     # ... covering this much of its circle about the axis
     inlier_mm: float = 1.5         # a point within this of its cross-section's circle is on the surface
     min_inliers: float = 0.6       # share of the observed surface that must be
+    sphere_min_inliers: float = 0.8  # share within inlier_mm of one sphere: the sphere is the prior
     turns: int = 24                # copies turned by 360/turns degrees
     carve_margin_mm: float = 2.0   # a copy is tested this far inside its circle (pose and depth noise) ...
     max_carved: float = 0.1        # ... and the prior rejected where more than this share of them is seen past
     max_points: int = 6000         # the completion points kept (an even subsample)
+    normal_neighbours: int = 16    # the normals of the line-geometry axis estimate: PCA of this many neighbours
     seed: int = 0
 
 
@@ -45,10 +49,14 @@ class SymmetryConfig:
 class Revolution:
     """A surface of revolution: axis through `origin` along unit `axis` (canonical frame, metres), and its fit.
 
+    A sphere (`radius` set) is one about every axis through its centre `origin` (`axis`: the fitted candidate's).
+
     Attributes:
-        inliers: (N,) bool, observed points within inlier_mm of their cross-section's circle.
+        inliers: (N,) bool, observed points within inlier_mm of their cross-section's circle (of the sphere).
         rms_mm: RMS radial residual of the inliers, millimetres.
-        points: (M,3) the inliers turned about the axis and not seen past by any view, canonical frame, metres.
+        points: (M,3) the completion: the inliers turned about the axis (points of the whole sphere) that no view
+            saw past, canonical frame, metres.
+        radius: the sphere's radius, metres, or None (a surface of revolution about one axis).
     """
 
     origin: np.ndarray
@@ -56,6 +64,7 @@ class Revolution:
     inliers: np.ndarray
     rms_mm: float
     points: np.ndarray
+    radius: float | None = None
 
 
 def _circle(uv: np.ndarray) -> tuple[np.ndarray, float]:
@@ -175,47 +184,150 @@ def _turned(points: np.ndarray, origin: np.ndarray, axis: np.ndarray, turns: int
     return np.concatenate(out) if out else np.zeros((0, 3))
 
 
+def normal_axis(surface: np.ndarray, cfg: SymmetryConfig, iterations: int = 5) -> np.ndarray | None:
+    """The unit direction of the axis whose surface of revolution the (N,3) points' normals fit best, or None
+    where the normals leave it undetermined (a sphere: every axis through its centre fits; a plane).
+
+    A surface of revolution's normal lines all meet its axis, i.e. each normal n at p is orthogonal to the
+    rotation's velocity c_bar + c x p (Pottmann & Randrup 1998, line geometry): the axis direction c minimises
+    sum (n . c_bar + (p x n) . c)^2 over |c| = 1, c_bar eliminated in closed form; robust (Cauchy) reweighting on
+    the residual per unit distance from the axis keeps a handle's normals out. Unlike the field's natural axes,
+    this finds the axis of an object held tilted, with no table to stand on.
+
+    Written by hand: no maintained library fits a linear line complex."""
+    rng = np.random.default_rng(cfg.seed)
+    sample = surface if len(surface) <= cfg.max_points else surface[rng.choice(len(surface), cfg.max_points,
+                                                                                replace=False)]
+    k = min(cfg.normal_neighbours, len(surface))
+    if k < 5:
+        return None
+    _, idx = cKDTree(surface).query(sample, k=k)
+    local = surface[idx] - surface[idx].mean(axis=1, keepdims=True)
+    _, _, vt = np.linalg.svd(local, full_matrices=False)
+    n = vt[:, 2]                                   # (M,3) unit normals (sign irrelevant: the residual is linear)
+    p = sample - sample.mean(axis=0)               # centred: the 6x6 system's conditioning
+    m = np.cross(p, n)
+    w = np.ones(len(p))
+    c = None
+    for _ in range(iterations):
+        sw = np.sqrt(w)[:, None]
+        N, Mm = sw * n, sw * m
+        # c_bar = -(N^T N)^+ N^T M c; the pseudo-inverse: a cylinder's normals leave the shift along its axis free
+        G = np.linalg.pinv(N.T @ N) @ (N.T @ Mm)
+        A = Mm.T @ Mm - Mm.T @ N @ G
+        vals, vecs = np.linalg.eigh(0.5 * (A + A.T))
+        c = vecs[:, 0]
+        c_bar = -G @ c
+        speed = np.linalg.norm(c_bar + np.cross(c, p), axis=1)
+        r = (n @ c_bar + m @ c) / np.maximum(speed, 1e-9)   # sine of the normal's angle off the axis plane
+        w = 1.0 / (1.0 + (r / 0.1) ** 2)
+    assert c is not None
+    # Undetermined: a second direction fits nearly as well (a sphere's normals meet every axis through it).
+    if vals[1] < 2.0 * vals[0]:
+        return None
+    return c / np.linalg.norm(c)
+
+
+def fit_sphere(surface: np.ndarray, cfg: SymmetryConfig) -> tuple[np.ndarray, float, np.ndarray, float]:
+    """The sphere (N,3) points fit best: centre (3,), radius (metres), (N,) inliers within inlier_mm of it and
+    their RMS residual (mm). Algebraic (Kasa) fit, refitted twice on the points near it (a handle, a stem)."""
+    near = np.ones(len(surface), bool)
+    centre, radius = surface.mean(axis=0), 0.0
+    for _ in range(3):
+        if near.sum() < 4:
+            break
+        A = np.column_stack([2 * surface[near], np.ones(int(near.sum()))])
+        (cx, cy, cz, k), *_ = np.linalg.lstsq(A, (surface[near] ** 2).sum(axis=1), rcond=None)
+        centre = np.array([cx, cy, cz])
+        radius = float(np.sqrt(max(k + centre @ centre, 0.0)))
+        residual = np.abs(np.linalg.norm(surface - centre, axis=1) - radius)
+        near = residual <= 2 * cfg.inlier_mm * 1e-3
+    residual = np.abs(np.linalg.norm(surface - centre, axis=1) - radius)
+    inliers = residual <= cfg.inlier_mm * 1e-3
+    rms = float(np.sqrt(np.mean(residual[inliers] ** 2)) * 1e3) if inliers.any() else float("inf")
+    return centre, radius, inliers, rms
+
+
+def _sphere_points(centre: np.ndarray, radius: float, n: int) -> np.ndarray:
+    """(n,3) points spread evenly over a sphere (Fibonacci lattice)."""
+    k = np.arange(n) + 0.5
+    z = 1 - 2 * k / n
+    phi = np.pi * (1 + 5**0.5) * k
+    rho = np.sqrt(1 - z**2)
+    return centre + radius * np.column_stack([rho * np.cos(phi), rho * np.sin(phi), z])
+
+
 def revolution_prior(surface: np.ndarray, axes: np.ndarray, seen_past: Callable[[np.ndarray], np.ndarray],
                      cfg: SymmetryConfig) -> Revolution | None:
     """The best validated surface of revolution of the observed surface, or None.
 
+    A sphere that most of the surface lies on (sphere_min_inliers) is preferred: it is the stronger model, and it
+    completes the unseen side in every direction (a ball seen from above has no axis whose turns reach its
+    underside).
+
     Args:
         surface: (N,3) observed object surface points, canonical frame, metres.
         axes: (3,3) the field's natural axes (columns; canonical frame): the candidates for the axis of
-            revolution are its up direction (an object standing on the table) and its long direction (one lying).
+            revolution are its up direction (an object standing on the table), its long direction (one lying)
+            and the axis the surface normals meet (normal_axis: one held at any tilt).
         seen_past: (M,3) canonical points -> (M,) bool, some keyframe saw past the point (it is outside).
     """
     if not cfg.enabled or len(surface) < cfg.min_bin_points * 2:
         return None
     best: Revolution | None = None
-    for candidate in (axes[:, 2], axes[:, 0]):
+    candidates = [axes[:, 2], axes[:, 0]]
+    estimated = normal_axis(surface, cfg)
+    if estimated is not None:
+        candidates.append(estimated)
+    for candidate in candidates:
         rev = fit_revolution(surface, candidate, cfg)
-        if rev is None or rev.inliers.mean() < cfg.min_inliers:
+        if rev is None or rev.inliers.mean() < cfg.min_inliers or not _within_reach(surface, rev):
             continue
         if best is None or rev.inliers.mean() > best.inliers.mean():
             best = rev
+    rng = np.random.default_rng(cfg.seed)
+    centre, radius, inliers, rms = fit_sphere(surface, cfg)
+    if inliers.mean() >= cfg.sphere_min_inliers:
+        axis = best.axis if best is not None else axes[:, 2]
+        sphere = Revolution(centre, axis, inliers, rms, np.zeros((0, 3)), radius)
+        if _within_reach(surface, sphere):
+            copies = _sphere_points(centre, radius, cfg.max_points * 2)
+            inward = (copies - centre) / radius * min(cfg.carve_margin_mm * 1e-3, 0.5 * radius)
+            kept = _not_seen_past(copies, copies - inward, seen_past, rng, cfg)
+            if kept is not None:
+                return dataclasses.replace(sphere, points=kept)
     if best is None:
         return None
-    # A plane fits a circle of any large radius: the axis must lie within the observed surface's reach (a half
-    # cylinder seen from the front spans its diameter across the axis, twice its radius).
-    _, radial = _split(surface[best.inliers], best.origin, best.axis)
-    span = np.ptp(radial @ _basis(best.axis), axis=0).max()
-    if np.linalg.norm(radial, axis=1).max() > span:
-        return None
-    rng = np.random.default_rng(cfg.seed)
     on = surface[best.inliers]
     if len(on) > cfg.max_points:
         on = on[rng.choice(len(on), cfg.max_points, replace=False)]
     copies = _turned(on, best.origin, best.axis, cfg.turns)
-    # The carving test a little inside each copy: a copy exactly on a true surface the views grazed would read
-    # "seen past" from depth noise alone.
     _, radial = _split(copies, best.origin, best.axis)
     rho = np.linalg.norm(radial, axis=1, keepdims=True)
     probe = copies - radial / np.maximum(rho, 1e-9) * np.minimum(cfg.carve_margin_mm * 1e-3, 0.5 * rho)
+    kept = _not_seen_past(copies, probe, seen_past, rng, cfg)
+    return None if kept is None else dataclasses.replace(best, points=kept)
+
+
+def _within_reach(surface: np.ndarray, rev: Revolution) -> bool:
+    """A plane fits a circle (a sphere) of any large radius: the axis (the centre) must lie within the observed
+    surface's reach (a half cylinder seen from the front spans its diameter across the axis, twice its
+    radius)."""
+    _, radial = _split(surface[rev.inliers], rev.origin, rev.axis)
+    span = np.ptp(radial @ _basis(rev.axis), axis=0).max()
+    reach = np.linalg.norm(radial, axis=1).max() if rev.radius is None else rev.radius
+    return bool(reach <= span)
+
+
+def _not_seen_past(copies: np.ndarray, probe: np.ndarray, seen_past: Callable[[np.ndarray], np.ndarray],
+                   rng: np.random.Generator, cfg: SymmetryConfig) -> np.ndarray | None:
+    """The (M,3) completion copies whose probes (the same points moved carve_margin inward: a copy exactly on a
+    true surface the views grazed would read "seen past" from depth noise alone) no view saw past, at most
+    max_points of them; None when more than max_carved of them were seen past (the model is wrong)."""
     carved = seen_past(probe)
     if carved.mean() > cfg.max_carved:
         return None
     kept = copies[~carved]
     if len(kept) > cfg.max_points:
         kept = kept[rng.choice(len(kept), cfg.max_points, replace=False)]
-    return Revolution(best.origin, best.axis, best.inliers, best.rms_mm, kept)
+    return kept

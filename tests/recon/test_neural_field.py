@@ -104,7 +104,8 @@ def test_joint_refinement_pulls_perturbed_keyframe_poses_back(views):
         axis = rng.normal(size=3)
         kick = se3.make_pose(so3.exp(np.radians(2.5) * axis / np.linalg.norm(axis)), rng.normal(0, 0.002, 3))
         noisy.append(View(v.depth, v.K, v.pose @ kick, v.object_mask))
-    cfg = NeuralFieldConfig(iterations=400, rays_per_step=512, eikonal_points=512, pixel_stride=3)
+    cfg = NeuralFieldConfig(iterations=400, rays_per_step=512, eikonal_points=512, pixel_stride=3,
+                            refine_poses=True)
     field = NeuralObjectField.fit(noisy, cfg, [TABLE])
     before = np.array([_pose_error(v.pose, n.pose) for v, n in zip(views[1:], noisy[1:])])
     after = np.array([_pose_error(v.pose, p) for v, p in zip(views[1:], field.view_poses[1:])])

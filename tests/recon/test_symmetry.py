@@ -1,11 +1,11 @@
-"""The surface-of-revolution prior on generated partial surfaces: a cylinder's and a cup's unseen back is found,
-a box, a half cylinder and a cup's handle are not turned."""
+"""The surface-of-revolution prior on generated partial surfaces: a cylinder's (upright, lying, held tilted) and
+a cup's unseen back and a ball's underside are found; a box, a half cylinder and a cup's handle are not turned."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from egoaero.recon.symmetry import SymmetryConfig, revolution_prior
+from egoaero.recon.symmetry import SymmetryConfig, normal_axis, revolution_prior
 
 CFG = SymmetryConfig()
 AXES = np.eye(3)  # the field's natural axes: z up
@@ -55,6 +55,33 @@ def test_a_cylinder_lying_on_the_table_is_turned_about_its_long_axis():
     lying = surface[:, [2, 0, 1]]  # the cylinder's axis along x, the camera still in front
     prior = revolution_prior(lying, AXES, _never_seen_past, CFG)
     assert prior is not None and abs(prior.axis[0]) > 0.999
+
+
+def test_a_cylinder_held_tilted_is_found_by_its_normals():
+    # 50 deg off every natural axis (no table: the up axis is the camera's): only the normals' axis fits.
+    rng = np.random.default_rng(6)
+    surface, origin, axis = _cylinder_front(rng, tilt_deg=50.0)
+    estimated = normal_axis(surface, CFG)
+    assert estimated is not None and np.degrees(np.arccos(abs(estimated @ axis))) < 1.0
+    prior = revolution_prior(surface, AXES, _never_seen_past, CFG)
+    assert prior is not None and prior.radius is None
+    assert np.degrees(np.arccos(abs(prior.axis @ axis))) < 1.0
+    assert np.percentile(np.abs(_distance_to_axis(prior.points, origin, axis) - RADIUS), 95) < 1.5e-3
+
+
+def test_a_ball_seen_from_above_gets_its_underside():
+    rng = np.random.default_rng(7)
+    centre, radius = np.array([0.01, 0.0, 0.02]), 0.036
+    d = rng.normal(size=(12000, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    surface = centre + radius * d[d[:, 2] > 0.1] + rng.normal(0, 3e-4, (int((d[:, 2] > 0.1).sum()), 3))
+    assert normal_axis(surface, CFG) is None  # every axis through the centre fits its normals
+    prior = revolution_prior(surface, AXES, _never_seen_past, CFG)
+    assert prior is not None and prior.radius is not None and abs(prior.radius - radius) < 1e-3
+    assert np.linalg.norm(prior.origin - centre) < 1e-3
+    below = prior.points[:, 2] < centre[2] - 0.5 * radius  # the half no camera above saw
+    assert below.mean() > 0.15
+    assert np.abs(np.linalg.norm(prior.points - centre, axis=1) - radius).max() < 1.5e-3
 
 
 def test_a_box_is_no_surface_of_revolution():
