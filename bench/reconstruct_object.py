@@ -55,7 +55,7 @@ def worker(seq_dir: Path, run_dir: Path, method: str, poses: str, out: Path, ove
     from egoaero.io.run_layout import RunLayout
     from egoaero.metrics import mesh_metrics
     from egoaero.pipeline import outputs
-    from egoaero.pipeline.reconstruct_object import keyframe_views, recon_config
+    from egoaero.pipeline.reconstruct_object import keyframe_views, recon_config, with_tracked_frames
     from egoaero.pipeline.score import _canonical_to_object
     from egoaero.pipeline.stage import StageContext
     from egoaero.pipeline.track_object import hand_surface, tracker_config
@@ -64,12 +64,13 @@ def worker(seq_dir: Path, run_dir: Path, method: str, poses: str, out: Path, ove
     params = compose([*overrides, f"recon.method={method}"])
     cfg, tracker, score = recon_config(params), tracker_config(params), params["score"]
     seq = Sequence.open(seq_dir)
-    hand = hand_surface(StageContext(seq_dir, RunLayout(run_dir), params, stage="reconstruct_object"), seq, tracker)
+    ctx = StageContext(seq_dir, RunLayout(run_dir), params, stage="reconstruct_object")
+    hand = hand_surface(ctx, seq, tracker)
     gt = seq.gt.object_poses
     with np.load(run_dir / outputs.OBJECT_KEYFRAMES) as kf:
-        frames, tracked = kf["frames"], kf["poses"]
+        frames, tracked = with_tracked_frames(ctx, kf["frames"], kf["poses"], cfg.frame_stride)
     truth = trimesh.load(str(seq.gt.object_mesh), force="mesh")
-    row: dict = {"sequence": seq_dir.name, "method": method, "poses": poses, "keyframes": int(len(frames))}
+    row: dict = {"sequence": seq_dir.name, "method": method, "poses": poses, "views": int(len(frames))}
     if len(frames) == 0:
         row["error"] = "the tracker kept no keyframe"
     else:

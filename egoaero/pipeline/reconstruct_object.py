@@ -51,7 +51,7 @@ def keyframe_views(seq: Sequence, frames: np.ndarray, poses: np.ndarray, cfg: Ob
     return views
 
 
-def _with_tracked_frames(ctx: StageContext, frames: np.ndarray, poses: np.ndarray, stride: int
+def with_tracked_frames(ctx: StageContext, frames: np.ndarray, poses: np.ndarray, stride: int
                          ) -> tuple[np.ndarray, np.ndarray]:
     """The keyframes plus every stride-th frame the tracker observed (tracked or re-localised, not interpolated),
     with their (4,4) object-to-camera poses: the memory pool keeps few views, and the field's free space and
@@ -97,7 +97,7 @@ def _reconstruct_object(ctx: StageContext) -> dict[str, Any]:
                                  "reason": "the tracker kept no keyframe"}
         atomic_write_json(ctx.output(outputs.OBJECT_MESH_STATS), stats)
         return stats
-    frames, poses = _with_tracked_frames(ctx, frames, poses, cfg.frame_stride)
+    frames, poses = with_tracked_frames(ctx, frames, poses, cfg.frame_stride)
     seq = Sequence.open(ctx.sequence)
     t0 = time.perf_counter()
     views = keyframe_views(seq, frames, poses, tracker.observation, cfg.view_margin_px,
