@@ -121,14 +121,13 @@ class _Rays:
 class _Hull:
     """The views stacked for the space tests (V views, crops padded to H x W): intrinsics K (V,3,3) pixels,
     canonical-to-camera rotations R (V,3,3) and translations t (V,3) metres, depth (V,H,W) metres (0: none), label
-    (V,H,W) one of _OBJECT/_BACKGROUND/_UNKNOWN, size (V,2) each crop's own (h, w)."""
+    (V,H,W) one of _OBJECT/_BACKGROUND/_UNKNOWN (the padding beyond a crop: unknown, so it carves nothing)."""
 
     K: torch.Tensor
     R: torch.Tensor
     t: torch.Tensor
     depth: torch.Tensor
     label: torch.Tensor
-    size: torch.Tensor
 
 
 def _rays(views: list[View], stride: int) -> _Rays:
@@ -316,7 +315,6 @@ class NeuralObjectField:
         W = max(v.depth.shape[1] for v in views)
         depth = np.zeros((len(views), H, W), np.float32)
         label = np.full((len(views), H, W), _UNKNOWN, np.int64)  # the padding: out of the crop, unknown
-        size = np.zeros((len(views), 2), np.int64)
         for k, v in enumerate(views):
             h, w = v.depth.shape
             hand = np.zeros_like(v.object_mask) if v.hand_mask is None else v.hand_mask
@@ -326,10 +324,9 @@ class NeuralObjectField:
             label[k, :h, :w][~band & ~hand & has_depth] = _BACKGROUND
             label[k, :h, :w][v.object_mask] = _OBJECT
             depth[k, :h, :w] = np.where(has_depth, v.depth, 0.0)
-            size[k] = (h, w)
         T = lambda a: torch.as_tensor(np.asarray(a, np.float32), device=self.device)  # noqa: E731
         return _Hull(T([v.K for v in views]), T([v.pose[:3, :3] for v in views]), T([v.pose[:3, 3] for v in views]),
-                     T(depth), torch.as_tensor(label, device=self.device), torch.as_tensor(size, device=self.device))
+                     T(depth), torch.as_tensor(label, device=self.device))
 
     def _carved(self, x: torch.Tensor, hull: _Hull,
                 correction: tuple[torch.Tensor, torch.Tensor] | None = None) -> torch.Tensor:
@@ -352,11 +349,10 @@ class NeuralObjectField:
         K = hull.K
         u = torch.round(K[:, 0, 0, None] * q[..., 0] / zs + K[:, 0, 2, None]).long()
         v = torch.round(K[:, 1, 1, None] * q[..., 1] / zs + K[:, 1, 2, None]).long()
-        h, w = hull.size[:, 0, None], hull.size[:, 1, None]
+        h, w = hull.depth.shape[1:]
         seen = front & (u >= 0) & (v >= 0) & (u < w) & (v < h)
         view = torch.arange(len(K), device=x.device)[:, None]
-        uc = torch.minimum(u.clamp(min=0), w - 1)
-        vc = torch.minimum(v.clamp(min=0), h - 1)
+        uc, vc = u.clamp(0, w - 1), v.clamp(0, h - 1)
         d, lab = hull.depth[view, vc, uc], hull.label[view, vc, uc]
         past = seen & (((lab == _BACKGROUND) & (z < d)) | ((lab == _OBJECT) & (d > 0) & (z < d - tr)))
         return past.any(dim=0)

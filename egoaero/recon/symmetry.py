@@ -67,12 +67,13 @@ class Revolution:
     radius: float | None = None
 
 
-def _circle(uv: np.ndarray) -> tuple[np.ndarray, float]:
-    """Algebraic (Kasa) least-squares circle through (n,2) points: centre (2,), radius."""
-    A = np.column_stack([2 * uv, np.ones(len(uv))])
-    b = (uv**2).sum(axis=1)
-    (cu, cv, k), *_ = np.linalg.lstsq(A, b, rcond=None)
-    return np.array([cu, cv]), float(np.sqrt(max(k + cu**2 + cv**2, 0.0)))
+def _kasa(points: np.ndarray) -> tuple[np.ndarray, float]:
+    """Algebraic (Kasa) least-squares circle (d=2) or sphere (d=3) through (n,d) points: centre (d,), radius."""
+    A = np.column_stack([2 * points, np.ones(len(points))])
+    solution, *_ = np.linalg.lstsq(A, (points**2).sum(axis=1), rcond=None)
+    centre, k = solution[:-1], solution[-1]
+    return centre, float(np.sqrt(max(k + centre @ centre, 0.0)))
+
 
 
 def _basis(axis: np.ndarray) -> np.ndarray:
@@ -118,12 +119,12 @@ def fit_revolution(surface: np.ndarray, axis: np.ndarray, cfg: SymmetryConfig) -
             sel = (bins == b) & inliers
             if sel.sum() < cfg.min_bin_points:
                 continue
-            c, r = _circle(uv[sel])
+            c, r = _kasa(uv[sel])
             for _ in range(2):  # refitted on the points near it: a handle in the section pulls the circle
                 near = np.abs(np.linalg.norm(uv[sel] - c, axis=1) - r) <= 2 * cfg.inlier_mm * 1e-3
                 if near.sum() < cfg.min_bin_points:
                     break
-                c, r = _circle(uv[sel][near])
+                c, r = _kasa(uv[sel][near])
             d = uv[sel] - c
             d = d[np.abs(np.linalg.norm(d, axis=1) - r) <= 2 * cfg.inlier_mm * 1e-3]
             if _coverage_deg(np.arctan2(d[:, 1], d[:, 0])) < cfg.min_arc_deg:
@@ -208,8 +209,7 @@ def normal_axis(surface: np.ndarray, cfg: SymmetryConfig, iterations: int = 5) -
     p = sample - sample.mean(axis=0)               # centred: the 6x6 system's conditioning
     m = np.cross(p, n)
     w = np.ones(len(p))
-    c = None
-    for _ in range(iterations):
+    for _ in range(max(iterations, 1)):
         sw = np.sqrt(w)[:, None]
         N, Mm = sw * n, sw * m
         # c_bar = -(N^T N)^+ N^T M c; the pseudo-inverse: a cylinder's normals leave the shift along its axis free
@@ -221,11 +221,8 @@ def normal_axis(surface: np.ndarray, cfg: SymmetryConfig, iterations: int = 5) -
         speed = np.linalg.norm(c_bar + np.cross(c, p), axis=1)
         r = (n @ c_bar + m @ c) / np.maximum(speed, 1e-9)   # sine of the normal's angle off the axis plane
         w = 1.0 / (1.0 + (r / 0.1) ** 2)
-    assert c is not None
     # Undetermined: a second direction fits nearly as well (a sphere's normals meet every axis through it).
-    if vals[1] < 2.0 * vals[0]:
-        return None
-    return c / np.linalg.norm(c)
+    return None if vals[1] < 2.0 * vals[0] else c  # eigh's eigenvectors are unit
 
 
 def fit_sphere(surface: np.ndarray, cfg: SymmetryConfig) -> tuple[np.ndarray, float, np.ndarray, float]:
@@ -233,16 +230,13 @@ def fit_sphere(surface: np.ndarray, cfg: SymmetryConfig) -> tuple[np.ndarray, fl
     their RMS residual (mm). Algebraic (Kasa) fit, refitted twice on the points near it (a handle, a stem)."""
     near = np.ones(len(surface), bool)
     centre, radius = surface.mean(axis=0), 0.0
+    residual = np.linalg.norm(surface - centre, axis=1)
     for _ in range(3):
         if near.sum() < 4:
             break
-        A = np.column_stack([2 * surface[near], np.ones(int(near.sum()))])
-        (cx, cy, cz, k), *_ = np.linalg.lstsq(A, (surface[near] ** 2).sum(axis=1), rcond=None)
-        centre = np.array([cx, cy, cz])
-        radius = float(np.sqrt(max(k + centre @ centre, 0.0)))
+        centre, radius = _kasa(surface[near])
         residual = np.abs(np.linalg.norm(surface - centre, axis=1) - radius)
         near = residual <= 2 * cfg.inlier_mm * 1e-3
-    residual = np.abs(np.linalg.norm(surface - centre, axis=1) - radius)
     inliers = residual <= cfg.inlier_mm * 1e-3
     rms = float(np.sqrt(np.mean(residual[inliers] ** 2)) * 1e3) if inliers.any() else float("inf")
     return centre, radius, inliers, rms
