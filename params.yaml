@@ -327,6 +327,27 @@ recon:
       max_points: 6000
       normal_neighbours: 16
       seed: 0
+    mirror:
+      enabled: true
+      sample_points: 2000
+      pairs: 200000
+      direction_bins: 2000
+      offset_bin_mm: 3.0
+      normal_deg: 20.0
+      neighbours: 16
+      max_variation: 0.05
+      candidates: 24
+      offset_reach_mm: 10.0
+      iterations: 5
+      inlier_mm: 2.0
+      min_support: 0.2
+      max_planes: 3
+      min_angle_deg: 60.0
+      carve_margin_mm: 2.0
+      max_carved: 0.1
+      max_points: 6000
+      seed: 0
+    prior_offset_mm: 2.0
     device: cpu
     seed: 0
   support:

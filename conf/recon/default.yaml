@@ -24,7 +24,8 @@ neural:                    # Omega_theta: positional encoding + MLP (SDF residua
   hull_band_px: 2          # background pixels this close to the silhouette carve nothing (pose error)
   weights: {surf: 10.0, free: 1.0, occ: 1.0, rgb: 0.1, eik: 0.1, support: 1.0, sym: 3.0}
   refine_poses: false      # refine the keyframe poses jointly with the field (the first keyframe anchors);
-                           # off: on the hard sets it moved poses up to 28 mm (bottle: 1.28 -> 2.37 mm Chamfer)
+                           # off: on the hard sets it moved poses up to 28 mm (bottle: 1.28 -> 2.37 mm Chamfer);
+                           # the symmetry priors are found on the initial poses and stay where those put them
   pose_learning_rate: 0.001
   pose_warmup: 0.2         # share of the iterations before the poses move
   symmetry:                # the unseen surface of a surface of revolution (egoaero.recon.symmetry): L_sym
@@ -41,6 +42,27 @@ neural:                    # Omega_theta: positional encoding + MLP (SDF residua
     max_points: 6000
     normal_neighbours: 16  # normals for the axis the surface normals meet (tilted objects): PCA of neighbours
     seed: 0
+  mirror:                  # no surface of revolution: the planes it is mirror-symmetric about (egoaero.recon.mirror)
+    enabled: true
+    sample_points: 2000    # observed points the planes are proposed and scored on
+    pairs: 200000          # random point pairs vote for the plane that swaps them ...
+    direction_bins: 2000   # ... binned by normal (Fibonacci sphere, about 4.5 deg apart) ...
+    offset_bin_mm: 3.0     # ... and offset
+    normal_deg: 20.0       # a pair votes when one's normal mirrored lies within this of the other's
+    neighbours: 16         # the normals' PCA neighbourhood ...
+    max_variation: 0.05    # ... points with more surface variation (creases) are not compared
+    candidates: 24         # the strongest bins refined (ICP) and scored ...
+    offset_reach_mm: 10.0  # ... their offsets searched this far either side
+    iterations: 5
+    inlier_mm: 2.0         # a reflection this near the observed surface (normals within normal_deg) agrees
+    min_support: 0.2       # share of the off-plane surface that must agree: a mirror plane
+    max_planes: 3
+    min_angle_deg: 60.0    # between planes that compose (near orthogonal: a box's three)
+    carve_margin_mm: 2.0   # reflections tested this far inward against the views' free space ...
+    max_carved: 0.1        # ... more than this share seen past: the plane is rejected
+    max_points: 6000
+    seed: 0
+  prior_offset_mm: 2.0     # a prior's point: the field reads +-this this far out / in along its normal (L_sym)
   device: cpu              # torch device (cuda when there is one)
   seed: 0
 support:                   # the table the object stood on: beyond it is outside (egoaero.recon.support)

@@ -39,6 +39,8 @@ from skimage.measure import marching_cubes
 from egoaero.geometry import se3
 from egoaero.geometry.plane import Plane
 from egoaero.object.field import FieldSample
+from egoaero.recon.completion import oriented_normals
+from egoaero.recon.mirror import Mirror, MirrorConfig, mirror_prior
 from egoaero.recon.symmetry import Revolution, SymmetryConfig, revolution_prior
 
 
@@ -76,6 +78,8 @@ class NeuralFieldConfig:
     pose_learning_rate: float = 1e-3
     pose_warmup: float = 0.2      # share of the iterations the field trains alone before the poses move
     symmetry: SymmetryConfig = field(default_factory=SymmetryConfig)
+    mirror: MirrorConfig = field(default_factory=MirrorConfig)
+    prior_offset_mm: float = 2.0  # a prior's point: the field reads +-this this far out / in along its normal
     device: str = "cpu"
     seed: int = 0
 
@@ -224,8 +228,9 @@ class NeuralObjectField:
         self.losses: dict[str, float] = {}
         # (V,4,4) object-to-camera poses of the views after the joint refinement (the input poses without it).
         self.view_poses = np.zeros((0, 4, 4))
-        # The surface of revolution whose turned points supervised the unseen surface (L_sym), or None.
-        self.symmetry: Revolution | None = None
+        # The symmetry whose copies of the observed surface supervised the unseen surface (L_sym), or None: a
+        # surface of revolution (egoaero.recon.symmetry) or, where there is none, mirror planes (recon.mirror).
+        self.symmetry: Revolution | Mirror | None = None
         self._trained = False
 
     # -- the SDF -------------------------------------------------------------------------------------------------
@@ -303,7 +308,11 @@ class NeuralObjectField:
         def seen_past(points: np.ndarray) -> np.ndarray:
             x = torch.as_tensor(points, dtype=torch.float32, device=field_.device)
             return field_._carved(x, hull).cpu().numpy()
-        field_.symmetry = revolution_prior(surface, axes, seen_past, cfg.symmetry)
+        normals = oriented_normals(surface, -rays.direction[obj], cfg.symmetry.normal_neighbours)
+        field_.symmetry = revolution_prior(surface, normals, axes, seen_past, cfg.symmetry)
+        if field_.symmetry is None:
+            field_.symmetry = mirror_prior(surface, normals, axes, seen_past, cfg.mirror,
+                                          np.array([p.normal for p in support]).reshape(-1, 3))
         field_._train(rays, support, hull, np.stack([v.pose for v in views]))
         return field_
 
@@ -400,7 +409,12 @@ class NeuralObjectField:
         def beyond_support(x: torch.Tensor) -> torch.Tensor:
             """(..., 3) points -> (...) their largest signed distance beyond a support plane (> 0: outside)."""
             return (x @ planes_n.T + planes_d).amax(dim=-1)
-        sym = None if self.symmetry is None or not len(self.symmetry.points) else T(self.symmetry.points)
+        virtual = None if self.symmetry is None else self.symmetry.completion
+        if virtual is not None and len(virtual):
+            sym_x, sym_n = T(virtual.points), T(virtual.normals)
+        else:
+            sym_x = sym_n = None
+        delta = cfg.prior_offset_mm * 1e-3
         sums: dict[str, float] = {}
         for step in range(cfg.iterations):
             pick = idx_obj[torch.randint(len(idx_obj), (n_obj,), generator=gen)]
@@ -490,12 +504,17 @@ class NeuralObjectField:
                 if (beyond > 0).any():
                     sp, _ = self._sdf_torch(xs[beyond > 0])
                     terms["support"] = (torch.relu(beyond[beyond > 0] - sp) / tr).pow(2).mean()
-            if sym is not None:
-                # L_sym: the observed surface turned about its axis of revolution is on the zero level set
-                # (canonical points: the views' pose corrections do not move them).
-                xs_ = sym[torch.randint(len(sym), (cfg.rays_per_step // 4,), generator=gen)]
-                ss, _ = self._sdf_torch(xs_)
-                terms["sym"] = (ss / tr).pow(2).mean()
+            if sym_x is not None:
+                # L_sym: the symmetry's copies of the observed surface are virtual observations: on the zero
+                # level set, outside along their normal and inside against it, like a measured surface point
+                # and its ray (a bare zero level set let the field wrap a thin shaft's underside in a slab down
+                # to the table). Canonical points: the views' pose corrections do not move them.
+                j = torch.randint(len(sym_x), (cfg.rays_per_step // 4,), generator=gen)
+                xs_, ns_ = sym_x[j], sym_n[j]
+                ss, _ = self._sdf_torch(torch.cat([xs_, xs_ + delta * ns_, xs_ - delta * ns_]))
+                target = torch.cat([torch.zeros(len(j)), torch.full((len(j),), delta),
+                                    torch.full((len(j),), -delta)]).to(ss)
+                terms["sym"] = ((ss - target) / tr).pow(2).mean()
             weight = {"sym": w.sym, "surf": w.surf, "rgb": w.rgb, "free": w.free, "free_bg": w.free, "occ": w.occ,
                       "eik": w.eik, "support": w.support, "bound": w.free, "hull": w.free}
             loss = sum(weight[k] * v for k, v in terms.items())

@@ -16,6 +16,7 @@ from egoaero.geometry import se3, so3
 from egoaero.geometry.camera import backproject
 from egoaero.object.tsdf import TSDFVolume
 from egoaero.recon.align import AlignConfig, AlignResult, align_similarity
+from egoaero.recon.mirror import Mirror
 from egoaero.recon.neural_field import NeuralFieldConfig, NeuralObjectField, View, extract_mesh
 from egoaero.recon.support import SupportConfig, table_support
 from egoaero.recon.symmetry import Revolution
@@ -103,14 +104,19 @@ def coarse_mesh(views: list[View], cfg: ReconConfig) -> tuple[trimesh.Trimesh, d
     return clean(mesh), info
 
 
-def _symmetry(rev: Revolution | None) -> dict[str, Any] | None:
-    """What the surface-of-revolution prior found (canonical frame), or None where it was not used."""
-    if rev is None:
+def _symmetry(prior: Revolution | Mirror | None) -> dict[str, Any] | None:
+    """What the symmetry prior found (canonical frame), or None where it was not used."""
+    if prior is None:
         return None
-    return {"axis": np.round(rev.axis, 4).tolist(), "origin_m": np.round(rev.origin, 5).tolist(),
-            "inlier_share": round(float(rev.inliers.mean()), 3), "spread_mm": round(rev.rms_mm, 2),
-            "points": int(len(rev.points)),
-            "sphere_radius_m": None if rev.radius is None else round(rev.radius, 5)}
+    if isinstance(prior, Mirror):
+        return {"kind": "mirror", "plane_normals": np.round(prior.plane_normals, 4).tolist(),
+                "plane_offsets_m": np.round(prior.plane_offsets, 5).tolist(),
+                "support": np.round(prior.support, 3).tolist(), "points": len(prior.completion)}
+    return {"kind": "sphere" if prior.radius is not None else "revolution",
+            "axis": np.round(prior.axis, 4).tolist(), "origin_m": np.round(prior.origin, 5).tolist(),
+            "inlier_share": round(float(prior.inliers.mean()), 3), "spread_mm": round(prior.rms_mm, 2),
+            "points": len(prior.completion),
+            "sphere_radius_m": None if prior.radius is None else round(prior.radius, 5)}
 
 
 def _corrections(views: list[View], refined: np.ndarray) -> dict[str, float]:

@@ -19,11 +19,11 @@ Written by hand: no maintained library fits a surface of revolution to a partial
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import cKDTree
+
+from egoaero.recon.completion import SeenPast, VirtualSurface, not_seen_past
 
 
 @dataclass(frozen=True)
@@ -54,8 +54,8 @@ class Revolution:
     Attributes:
         inliers: (N,) bool, observed points within inlier_mm of their cross-section's circle (of the sphere).
         rms_mm: RMS radial residual of the inliers, millimetres.
-        points: (M,3) the completion: the inliers turned about the axis (points of the whole sphere) that no view
-            saw past, canonical frame, metres.
+        completion: the inliers turned about the axis (points of the whole sphere) that no view saw past, with
+            their outward normals turned alike.
         radius: the sphere's radius, metres, or None (a surface of revolution about one axis).
     """
 
@@ -63,8 +63,11 @@ class Revolution:
     axis: np.ndarray
     inliers: np.ndarray
     rms_mm: float
-    points: np.ndarray
+    completion: VirtualSurface
     radius: float | None = None
+
+
+_NOTHING = VirtualSurface(np.zeros((0, 3)), np.zeros((0, 3)))
 
 
 def _kasa(points: np.ndarray) -> tuple[np.ndarray, float]:
@@ -142,7 +145,7 @@ def fit_revolution(surface: np.ndarray, axis: np.ndarray, cfg: SymmetryConfig) -
             axis = direction  # a tilt the centres clearly show; a few centres on a short object only add noise
         origin = mean
         inliers, rms = _on_revolution(surface, origin, axis, cfg)
-    return Revolution(origin, axis, inliers, rms, np.zeros((0, 3)))
+    return Revolution(origin, axis, inliers, rms, _NOTHING)
 
 
 def _on_revolution(surface: np.ndarray, origin: np.ndarray, axis: np.ndarray, cfg: SymmetryConfig
@@ -173,20 +176,29 @@ def _on_revolution(surface: np.ndarray, origin: np.ndarray, axis: np.ndarray, cf
     return inliers, rms
 
 
-def _turned(points: np.ndarray, origin: np.ndarray, axis: np.ndarray, turns: int) -> np.ndarray:
-    """(turns-1)*N copies of (N,3) points turned about the axis by k*360/turns degrees, k = 1..turns-1."""
-    h, radial = _split(points, origin, axis)
+def _turned(on: VirtualSurface, origin: np.ndarray, axis: np.ndarray, turns: int) -> VirtualSurface:
+    """(turns-1)*N copies of the N points (and their normals) turned about the axis by k*360/turns degrees,
+    k = 1..turns-1."""
+    h, radial = _split(on.points, origin, axis)
     on_axis = origin + np.outer(h, axis)
     side = np.cross(axis, radial)
-    out = []
+    n_along = on.normals @ axis
+    n_radial = on.normals - np.outer(n_along, axis)
+    n_side = np.cross(axis, n_radial)
+    points, normals = [], []
     for k in range(1, turns):
         a = 2 * np.pi * k / turns
-        out.append(on_axis + np.cos(a) * radial + np.sin(a) * side)
-    return np.concatenate(out) if out else np.zeros((0, 3))
+        points.append(on_axis + np.cos(a) * radial + np.sin(a) * side)
+        normals.append(np.outer(n_along, axis) + np.cos(a) * n_radial + np.sin(a) * n_side)
+    if not points:
+        return _NOTHING
+    return VirtualSurface(np.concatenate(points), np.concatenate(normals))
 
 
-def normal_axis(surface: np.ndarray, cfg: SymmetryConfig, iterations: int = 5) -> np.ndarray | None:
-    """The unit direction of the axis whose surface of revolution the (N,3) points' normals fit best, or None
+def normal_axis(surface: np.ndarray, normals: np.ndarray, cfg: SymmetryConfig, iterations: int = 5
+                ) -> np.ndarray | None:
+    """The unit direction of the axis whose surface of revolution the (N,3) points' (N,3) unit normals
+    (egoaero.recon.completion.oriented_normals) fit best, or None
     where the normals leave it undetermined (a sphere: every axis through its centre fits; a plane).
 
     A surface of revolution's normal lines all meet its axis, i.e. each normal n at p is orthogonal to the
@@ -196,16 +208,12 @@ def normal_axis(surface: np.ndarray, cfg: SymmetryConfig, iterations: int = 5) -
     this finds the axis of an object held tilted, with no table to stand on.
 
     Written by hand: no maintained library fits a linear line complex."""
-    rng = np.random.default_rng(cfg.seed)
-    sample = surface if len(surface) <= cfg.max_points else surface[rng.choice(len(surface), cfg.max_points,
-                                                                                replace=False)]
-    k = min(cfg.normal_neighbours, len(surface))
-    if k < 5:
+    if len(surface) < 5:
         return None
-    _, idx = cKDTree(surface).query(sample, k=k)
-    local = surface[idx] - surface[idx].mean(axis=1, keepdims=True)
-    _, _, vt = np.linalg.svd(local, full_matrices=False)
-    n = vt[:, 2]                                   # (M,3) unit normals (sign irrelevant: the residual is linear)
+    rng = np.random.default_rng(cfg.seed)
+    pick = slice(None) if len(surface) <= cfg.max_points else rng.choice(len(surface), cfg.max_points,
+                                                                          replace=False)
+    sample, n = surface[pick], normals[pick]       # (sign irrelevant: the residual is linear)
     p = sample - sample.mean(axis=0)               # centred: the 6x6 system's conditioning
     m = np.cross(p, n)
     w = np.ones(len(p))
@@ -251,7 +259,7 @@ def _sphere_points(centre: np.ndarray, radius: float, n: int) -> np.ndarray:
     return centre + radius * np.column_stack([rho * np.cos(phi), rho * np.sin(phi), z])
 
 
-def revolution_prior(surface: np.ndarray, axes: np.ndarray, seen_past: Callable[[np.ndarray], np.ndarray],
+def revolution_prior(surface: np.ndarray, normals: np.ndarray, axes: np.ndarray, seen_past: SeenPast,
                      cfg: SymmetryConfig) -> Revolution | None:
     """The best validated surface of revolution of the observed surface, or None.
 
@@ -261,16 +269,17 @@ def revolution_prior(surface: np.ndarray, axes: np.ndarray, seen_past: Callable[
 
     Args:
         surface: (N,3) observed object surface points, canonical frame, metres.
+        normals: (N,3) their unit outward normals (egoaero.recon.completion.oriented_normals).
         axes: (3,3) the field's natural axes (columns; canonical frame): the candidates for the axis of
             revolution are its up direction (an object standing on the table), its long direction (one lying)
             and the axis the surface normals meet (normal_axis: one held at any tilt).
-        seen_past: (M,3) canonical points -> (M,) bool, some keyframe saw past the point (it is outside).
+        seen_past: some keyframe saw past the point (it is outside).
     """
     if not cfg.enabled or len(surface) < cfg.min_bin_points * 2:
         return None
     best: Revolution | None = None
     candidates = [axes[:, 2], axes[:, 0]]
-    estimated = normal_axis(surface, cfg)
+    estimated = normal_axis(surface, normals, cfg)
     if estimated is not None:
         candidates.append(estimated)
     for candidate in candidates:
@@ -280,27 +289,25 @@ def revolution_prior(surface: np.ndarray, axes: np.ndarray, seen_past: Callable[
         if best is None or rev.inliers.mean() > best.inliers.mean():
             best = rev
     rng = np.random.default_rng(cfg.seed)
+    margin = cfg.carve_margin_mm * 1e-3
     centre, radius, inliers, rms = fit_sphere(surface, cfg)
     if inliers.mean() >= cfg.sphere_min_inliers:
         axis = best.axis if best is not None else axes[:, 2]
-        sphere = Revolution(centre, axis, inliers, rms, np.zeros((0, 3)), radius)
+        sphere = Revolution(centre, axis, inliers, rms, _NOTHING, radius)
         if _within_reach(surface, sphere):
-            copies = _sphere_points(centre, radius, cfg.max_points * 2)
-            inward = (copies - centre) / radius * min(cfg.carve_margin_mm * 1e-3, 0.5 * radius)
-            kept = _not_seen_past(copies, copies - inward, seen_past, rng, cfg)
+            on_sphere = _sphere_points(centre, radius, cfg.max_points * 2)
+            kept = not_seen_past(VirtualSurface(on_sphere, (on_sphere - centre) / radius),
+                                 min(margin, 0.5 * radius), seen_past, rng, cfg.max_carved, cfg.max_points)
             if kept is not None:
-                return dataclasses.replace(sphere, points=kept)
+                return dataclasses.replace(sphere, completion=kept)
     if best is None:
         return None
-    on = surface[best.inliers]
-    if len(on) > cfg.max_points:
-        on = on[rng.choice(len(on), cfg.max_points, replace=False)]
-    copies = _turned(on, best.origin, best.axis, cfg.turns)
-    _, radial = _split(copies, best.origin, best.axis)
-    rho = np.linalg.norm(radial, axis=1, keepdims=True)
-    probe = copies - radial / np.maximum(rho, 1e-9) * np.minimum(cfg.carve_margin_mm * 1e-3, 0.5 * rho)
-    kept = _not_seen_past(copies, probe, seen_past, rng, cfg)
-    return None if kept is None else dataclasses.replace(best, points=kept)
+    pick = np.flatnonzero(best.inliers)
+    if len(pick) > cfg.max_points:
+        pick = pick[rng.choice(len(pick), cfg.max_points, replace=False)]
+    copies = _turned(VirtualSurface(surface[pick], normals[pick]), best.origin, best.axis, cfg.turns)
+    kept = not_seen_past(copies, margin, seen_past, rng, cfg.max_carved, cfg.max_points)
+    return None if kept is None else dataclasses.replace(best, completion=kept)
 
 
 def _within_reach(surface: np.ndarray, rev: Revolution) -> bool:
@@ -311,17 +318,3 @@ def _within_reach(surface: np.ndarray, rev: Revolution) -> bool:
     span = np.ptp(radial @ _basis(rev.axis), axis=0).max()
     reach = np.linalg.norm(radial, axis=1).max() if rev.radius is None else rev.radius
     return bool(reach <= span)
-
-
-def _not_seen_past(copies: np.ndarray, probe: np.ndarray, seen_past: Callable[[np.ndarray], np.ndarray],
-                   rng: np.random.Generator, cfg: SymmetryConfig) -> np.ndarray | None:
-    """The (M,3) completion copies whose probes (the same points moved carve_margin inward: a copy exactly on a
-    true surface the views grazed would read "seen past" from depth noise alone) no view saw past, at most
-    max_points of them; None when more than max_carved of them were seen past (the model is wrong)."""
-    carved = seen_past(probe)
-    if carved.mean() > cfg.max_carved:
-        return None
-    kept = copies[~carved]
-    if len(kept) > cfg.max_points:
-        kept = kept[rng.choice(len(kept), cfg.max_points, replace=False)]
-    return kept
