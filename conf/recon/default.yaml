@@ -63,6 +63,11 @@ neural:                    # Omega_theta: positional encoding + MLP (SDF residua
     max_points: 6000
     seed: 0
   prior_offset_mm: 2.0     # a prior's point: the field reads +-this this far out / in along its normal (L_sym)
+  convex_bound: false      # nothing of the object beyond the convex hull of the observed surface, the prior's
+  convex_margin_mm: 3.0    # points and their shadows on the table, grown by this. Off: on the seed-100 sets it
+                           # took accuracy 1.44 -> 1.30 mm (clean), 1.78 -> 1.67 (hard), but cut what no view saw
+                           # (a mug's handle, a held jar's bottom: Chamfer 2.25 -> 2.99 mm) and cost 7% more time
+  convex_points: 6000      # the hull of an even subsample of those points
   device: cpu              # torch device (cuda when there is one)
   seed: 0
 support:                   # the table the object stood on: beyond it is outside (egoaero.recon.support)

@@ -1,6 +1,6 @@
 """What the completion priors share (egoaero.recon.symmetry: a surface of revolution; egoaero.recon.mirror: mirror
-planes): the observed surface's oriented normals, the prior's virtual surface (points with outward normals) and
-the test that keeps a prior only where no view saw past it.
+planes): the observed surface's oriented normals, the prior's virtual surface (points with outward normals), the
+test that keeps a prior only where no view saw past it, and the convex bound of all the object is known to reach.
 
 A prior's points are virtual observations of the surface no keyframe saw: like a depth measurement, each says
 where the surface is and which side of it is outside (its normal), so the field is supervised on both (L_sym).
@@ -8,11 +8,13 @@ where the surface is and which side of it is outside (its normal), so the field 
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import cKDTree
+from scipy.spatial import ConvexHull, QhullError, cKDTree
+
+from egoaero.geometry.plane import Plane
 
 SeenPast = Callable[[np.ndarray], np.ndarray]
 """(M,3) canonical points -> (M,) bool: some keyframe saw past the point (it is outside the object)."""
@@ -65,3 +67,28 @@ def not_seen_past(copies: VirtualSurface, margin: float, seen_past: SeenPast, rn
     if len(keep) > max_points:
         keep = np.sort(rng.choice(keep, max_points, replace=False))
     return VirtualSurface(copies.points[keep], copies.normals[keep])
+
+
+def convex_bounds(points: np.ndarray, support: Sequence[Plane], margin: float, max_points: int,
+                  rng: np.random.Generator) -> list[Plane]:
+    """What bounds the object where no view and no prior says anything: the convex hull of the (N,3) points it
+    is known to reach (the observed surface, a symmetry prior's completion), with their shadows on the support
+    planes (it stands on the table), grown by `margin` (metres): its faces as planes, normals outward (a point at
+    signed distance s > 0 beyond one is at least s outside the object).
+
+    Without it the field fills unconstrained space out to its cube: a jar held in the hand, its bottom never
+    seen and no table under it, came out 25 mm taller. An object part no view saw beyond the hull (its bottom
+    behind the hand) is cut flat at the hull instead of guessed."""
+    if len(points) > max_points:
+        points = points[rng.choice(len(points), max_points, replace=False)]
+    known = np.concatenate([points, *[points - np.outer(p.signed_distance(points), p.normal) for p in support]])
+    try:
+        # Facets within 1 mm of coplanar merged (Qhull's centrum test): tens of planes instead of hundreds, each
+        # tested at every training sample.
+        hull = ConvexHull(known, qhull_options="Qt C-0.001")
+    except QhullError:  # flat or too few points: no bound
+        return []
+    equations = np.unique(np.round(hull.equations, 6), axis=0)  # a merged facet's triangles share one
+    normals = equations[:, :3]                                    # Qhull's normals: unit, outward
+    offsets = equations[:, 3] - np.maximum((known @ normals.T + equations[:, 3]).max(axis=0), 0.0)  # all inside
+    return [Plane(n, float(d - margin)) for n, d in zip(normals, offsets)]

@@ -227,7 +227,28 @@ def mirror_prior(surface: np.ndarray, normals: np.ndarray, axes: np.ndarray, see
     if len(pick) > cfg.sample_points:
         pick = np.sort(rng.choice(pick, cfg.sample_points, replace=False))
     scorer = _Scorer(VirtualSurface(surface, normals), smooth, pick, seen_past, cfg)
-    scored = []
+    tree = cKDTree(surface)
+    table = np.zeros((0, 3)) if support_normals is None else np.asarray(support_normals, float).reshape(-1, 3)
+    planes, support = _select(_candidates(scorer, axes, cfg, rng), scorer, table, tree, rng, cfg)
+    if not planes:
+        return None
+    on = VirtualSurface(surface, normals)
+    if len(surface) > cfg.max_points:
+        keep = np.sort(rng.choice(len(surface), cfg.max_points, replace=False))
+        on = VirtualSurface(surface[keep], normals[keep])
+    # The planes passed on the smooth sample; the whole surface's images keep what no view saw past (a ragged
+    # mask edge mirrored lands in the free space beside the object: it is dropped, the plane is not).
+    completion = _completion(on, planes, tree, cfg.carve_margin_mm * 1e-3, seen_past, rng, cfg, max_carved=1.0)
+    if completion is None:
+        completion = VirtualSurface(np.zeros((0, 3)), np.zeros((0, 3)))
+    return Mirror(np.array([u for u, _ in planes]), np.array([d for _, d in planes]), np.array(support),
+                  completion)
+
+
+def _candidates(scorer: _Scorer, axes: np.ndarray, cfg: MirrorConfig, rng: np.random.Generator
+                ) -> list[tuple[float, np.ndarray, float]]:
+    """The refined candidate planes (objective, unit normal, offset), best first: the voted ones, and those
+    normal to the field's axes and the surface's principal directions (offsets searched across the surface)."""
     centred = scorer.points - scorer.points.mean(axis=0)
     principal = np.linalg.svd(centred, full_matrices=False)[2]
     proposals = [(u, cfg.offset_reach_mm * 1e-3, d) for u, d in _proposals(scorer.points, scorer.normals, cfg, rng)]
@@ -235,19 +256,23 @@ def mirror_prior(surface: np.ndarray, normals: np.ndarray, axes: np.ndarray, see
         h = scorer.points @ u
         lo, hi = np.percentile(h, [1, 99])
         proposals.append((u, 0.5 * (hi - lo), 0.5 * (lo + hi)))
+    scored: list[tuple[float, np.ndarray, float]] = []
     for u, reach, d in proposals:
         if any(abs(u @ v) > np.cos(np.radians(5.0)) and abs(d - e * np.sign(u @ v)) < reach for _, v, e in scored):
             continue  # the votes' next-strongest bins are mostly the same plane again
         u, d = scorer.refine(u, d, reach)
         scored.append((scorer.objective(u, d), u, d))
-    scored.sort(key=lambda t: -t[0])
-    margin = cfg.carve_margin_mm * 1e-3
-    tree = cKDTree(surface)
+    return sorted(scored, key=lambda t: -t[0])
+
+
+def _select(scored: list[tuple[float, np.ndarray, float]], scorer: _Scorer, table: np.ndarray, tree: cKDTree,
+            rng: np.random.Generator, cfg: MirrorConfig) -> tuple[list[tuple[np.ndarray, float]], list[float]]:
+    """The mirror planes kept, best first, at right angles to each other, none parallel to a (k,3) table
+    normal; and the share of the surface each one agrees on."""
     sample = VirtualSurface(scorer.points, scorer.normals)
     planes: list[tuple[np.ndarray, float]] = []
     support: list[float] = []
     parallel = np.cos(np.radians(90.0 - cfg.min_angle_deg))
-    table = np.zeros((0, 3)) if support_normals is None else np.asarray(support_normals, float).reshape(-1, 3)
     for _, u, d in scored:
         if len(planes) >= cfg.max_planes:
             break
@@ -266,21 +291,12 @@ def mirror_prior(surface: np.ndarray, normals: np.ndarray, axes: np.ndarray, see
         agree, contradict = scorer.score(u, d)
         if agree < cfg.min_support or contradict > cfg.max_carved:
             continue
-        if _completion(sample, planes + [(u, d)], tree, margin, seen_past, rng, cfg) is None:
+        if _completion(sample, planes + [(u, d)], tree, cfg.carve_margin_mm * 1e-3, scorer.seen_past, rng,
+                       cfg) is None:
             continue  # a view saw past where the plane puts the unseen surface
         planes.append((u, d))
         support.append(agree)
-    if not planes:
-        return None
-    on = VirtualSurface(surface, normals)
-    if len(surface) > cfg.max_points:
-        keep = np.sort(rng.choice(len(surface), cfg.max_points, replace=False))
-        on = VirtualSurface(surface[keep], normals[keep])
-    # The planes passed on the smooth sample; the whole surface's images keep what no view saw past (a ragged
-    # mask edge mirrored lands in the free space beside the object: it is dropped, the plane is not).
-    completion = _completion(on, planes, tree, margin, seen_past, rng, cfg, max_carved=1.0)
-    return Mirror(np.array([u for u, _ in planes]), np.array([d for _, d in planes]), np.array(support),
-                  completion or VirtualSurface(np.zeros((0, 3)), np.zeros((0, 3))))
+    return planes, support
 
 
 def _completion(on: VirtualSurface, planes: list[tuple[np.ndarray, float]], tree: cKDTree, margin: float,

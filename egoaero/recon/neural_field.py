@@ -19,7 +19,9 @@ L_eik keeps |∇Ω| = 1 at random points in the volume, and the faces of the fie
 level set closes inside it). The network is a residual on a sphere's SDF around the
 observed points (geometric initialisation), so unobserved space is closed smoothly instead of left open; the
 support planes (the table the object stood on, egoaero.recon.support) say the space beyond them is outside, by
-at least the distance to them.
+at least the distance to them, and so do the faces of the convex hull of all the object is known to reach
+(egoaero.recon.completion.convex_bounds). The unseen side is completed by the observed surface's symmetry where
+it has one (L_sym: a surface of revolution, egoaero.recon.symmetry, or mirror planes, egoaero.recon.mirror).
 
 Implements :class:`egoaero.object.field.ObjectField`, so tracking's E_sdf can use it.
 Written by hand: no maintained library trains an SDF from posed, masked RGB-D with these losses on CPU.
@@ -39,7 +41,7 @@ from skimage.measure import marching_cubes
 from egoaero.geometry import se3
 from egoaero.geometry.plane import Plane
 from egoaero.object.field import FieldSample
-from egoaero.recon.completion import oriented_normals
+from egoaero.recon.completion import SeenPast, convex_bounds, oriented_normals
 from egoaero.recon.mirror import Mirror, MirrorConfig, mirror_prior
 from egoaero.recon.symmetry import Revolution, SymmetryConfig, revolution_prior
 
@@ -80,6 +82,9 @@ class NeuralFieldConfig:
     symmetry: SymmetryConfig = field(default_factory=SymmetryConfig)
     mirror: MirrorConfig = field(default_factory=MirrorConfig)
     prior_offset_mm: float = 2.0  # a prior's point: the field reads +-this this far out / in along its normal
+    convex_bound: bool = False    # nothing of the object beyond the convex hull of what it is known to reach ...
+    convex_margin_mm: float = 3.0  # ... grown by this (egoaero.recon.completion.convex_bounds)
+    convex_points: int = 6000     # the hull of an even subsample of those points
     device: str = "cpu"
     seed: int = 0
 
@@ -172,6 +177,17 @@ def _natural_axes(surface: np.ndarray, support: Sequence[Plane]) -> np.ndarray:
     x = vt[0] - (vt[0] @ z) * z
     x /= np.linalg.norm(x)
     return np.column_stack([x, np.cross(z, x), z])
+
+
+def _symmetry_prior(surface: np.ndarray, normals: np.ndarray, axes: np.ndarray, seen_past: SeenPast,
+                    support: Sequence[Plane], cfg: NeuralFieldConfig) -> Revolution | Mirror | None:
+    """The observed surface's symmetry that completes its unseen side: a surface of revolution (the stronger
+    model) or, where there is none, mirror planes; None where neither holds."""
+    revolution = revolution_prior(surface, normals, axes, seen_past, cfg.symmetry)
+    if revolution is not None:
+        return revolution
+    return mirror_prior(surface, normals, axes, seen_past, cfg.mirror,
+                        np.array([p.normal for p in support]).reshape(-1, 3))
 
 
 def _so3_exp(omega: torch.Tensor) -> torch.Tensor:
@@ -309,11 +325,14 @@ class NeuralObjectField:
             x = torch.as_tensor(points, dtype=torch.float32, device=field_.device)
             return field_._carved(x, hull).cpu().numpy()
         normals = oriented_normals(surface, -rays.direction[obj], cfg.symmetry.normal_neighbours)
-        field_.symmetry = revolution_prior(surface, normals, axes, seen_past, cfg.symmetry)
-        if field_.symmetry is None:
-            field_.symmetry = mirror_prior(surface, normals, axes, seen_past, cfg.mirror,
-                                          np.array([p.normal for p in support]).reshape(-1, 3))
-        field_._train(rays, support, hull, np.stack([v.pose for v in views]))
+        field_.symmetry = _symmetry_prior(surface, normals, axes, seen_past, support, cfg)
+        bounds = list(support)
+        if cfg.convex_bound:
+            known = surface if field_.symmetry is None else np.concatenate([surface,
+                                                                            field_.symmetry.completion.points])
+            bounds += convex_bounds(known, support, cfg.convex_margin_mm * 1e-3, cfg.convex_points,
+                                    np.random.default_rng(cfg.seed))
+        field_._train(rays, bounds, hull, np.stack([v.pose for v in views]), tables=len(support))
         return field_
 
     def _hull(self, views: list[View]) -> _Hull:
@@ -366,8 +385,9 @@ class NeuralObjectField:
         past = seen & (((lab == _BACKGROUND) & (z < d)) | ((lab == _OBJECT) & (d > 0) & (z < d - tr)))
         return past.any(dim=0)
 
-    def _train(self, rays: _Rays, support: Sequence[Plane], hull: _Hull,
-               poses: np.ndarray) -> None:
+    def _train(self, rays: _Rays, support: Sequence[Plane], hull: _Hull, poses: np.ndarray,
+               tables: int = 0) -> None:
+        """`support`: the bounding planes, the first `tables` of them the tables the object stood on."""
         cfg, dev = self.cfg, self.device
         gen = torch.Generator().manual_seed(cfg.seed)
         T = lambda a: torch.as_tensor(a, dtype=torch.float32, device=dev)  # noqa: E731
@@ -493,10 +513,11 @@ class NeuralObjectField:
             sb, _ = self._sdf_torch(xb)
             terms["bound"] = (torch.relu(tr - sb) / tr).pow(2).mean()
             if support:
-                # Uniform cube points, and as many moved just beyond a random support plane (up to twice the
-                # truncation): the underside the views never saw is where the constraint has to bite.
+                # Uniform cube points, and as many moved just beyond a random table (any bounding plane where
+                # none was seen), up to twice the truncation: the underside the views never saw is where the
+                # constraint has to bite.
                 xs = cube(2 * cfg.eikonal_points)
-                j = torch.randint(len(planes_d), (cfg.eikonal_points,), generator=gen)
+                j = torch.randint(tables or len(planes_d), (cfg.eikonal_points,), generator=gen)
                 under = xs[cfg.eikonal_points:]  # a view: moved in place
                 lift = torch.rand(cfg.eikonal_points, generator=gen) * 2 * tr
                 under -= ((under * planes_n[j]).sum(1) + planes_d[j] - lift)[:, None] * planes_n[j]

@@ -13,6 +13,7 @@ import pytest
 import trimesh
 
 from egoaero.geometry import se3, so3
+from egoaero.geometry.camera import backproject
 from egoaero.geometry.plane import Plane
 from egoaero.metrics.mesh import mesh_metrics
 from egoaero.object.field import ObjectField
@@ -176,3 +177,21 @@ def test_a_box_seen_from_the_front_is_completed_behind_by_its_mirror_planes():
     assert any(abs(u[1]) > 0.99 for u in field.symmetry.plane_normals)  # the plane between front and back
     # Measured: the back face 1.9 mm off (median) with the planes, 4.3 mm without.
     assert with_prior < 2.5 and without > 1.5 * with_prior, (with_prior, without)
+
+
+def test_the_convex_bound_pulls_the_field_in_towards_what_was_seen():
+    box = trimesh.creation.box(extents=[0.08, 0.05, 0.12])
+    out = _front_views(box)
+    seen = np.concatenate([se3.transform_points(se3.inverse(v.pose), backproject(v.depth, v.K, v.object_mask)[0])
+                           for v in out])
+    no_prior = dataclasses.replace(FAST, mirror=dataclasses.replace(FAST.mirror, enabled=False))
+    bounded = NeuralObjectField.fit(out, dataclasses.replace(no_prior, convex_bound=True))
+    free = NeuralObjectField.fit(out, no_prior)
+    reach = {}
+    for name, f in (("bounded", bounded), ("free", free)):
+        mesh = clean(extract_mesh(f, resolution=64))
+        reach[name] = float(mesh.bounds[1, 1] - seen[:, 1].max())  # how far behind the farthest seen point
+    # Measured: 8.4 mm behind the farthest seen point with the bound (a soft penalty at the cube's samples, so
+    # it overshoots the 3 mm margin), 15.7 mm without.
+    step = 2 * bounded.half_extent / 63
+    assert reach["bounded"] < 0.7 * reach["free"] and reach["free"] - reach["bounded"] > 2 * step, reach
