@@ -347,6 +347,27 @@ recon:
       max_carved: 0.1
       max_points: 6000
       seed: 0
+    tube:
+      enabled: true
+      seeds: 600
+      neighbourhood_mm: 8.0
+      min_turn_deg: 5.0
+      slab_mm: 2.5
+      reach_mm: 50.0
+      iterations: 3
+      inlier_mm: 1.5
+      min_points: 10
+      min_arc_deg: 100.0
+      max_gap_deg: 20.0
+      max_gap_mm: 3.0
+      max_radius_mm: 60.0
+      min_share: 0.2
+      part_share: 0.2
+      step_deg: 10.0
+      carve_margin_mm: 2.0
+      max_carved: 0.1
+      max_points: 6000
+      seed: 0
     prior_offset_mm: 2.0
     convex_bound: false
     convex_margin_mm: 3.0
@@ -358,7 +379,7 @@ recon:
     inlier_mm: 3.0
     min_points: 300
     min_inlier_share: 0.6
-    contact_mm: 10.0
+    contact_mm: 20.0
     max_points: 5000
     trials: 200
     seed: 0

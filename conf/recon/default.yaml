@@ -62,6 +62,28 @@ neural:                    # Omega_theta: positional encoding + MLP (SDF residua
     max_carved: 0.1        # ... more than this share seen past: the plane is rejected
     max_points: 6000
     seed: 0
+  tube:                    # circular cross-sections about a spine that may bend (egoaero.recon.tube): a banana's
+    enabled: true          # hidden concave side, a tool's shaft; beside a surface of revolution, only where it
+    seeds: 600             # does not fit. Cross-sections fitted at this many observed points
+    neighbourhood_mm: 8.0  # the seed's neighbours whose normals give the first spine direction ...
+    min_turn_deg: 5.0      # ... turning less than this: flat, no section
+    slab_mm: 2.5           # a section: observed points this near the plane normal to the spine ...
+    reach_mm: 50.0         # ... and this near the seed
+    iterations: 3          # the spine direction re-estimated from the section's normals
+    inlier_mm: 1.5         # on the circle: within this of it
+    min_points: 10         # a section needs this many points on its circle ...
+    min_arc_deg: 100.0     # ... whose normals turn through this much of it (120: the tool's shaft lost) ...
+    max_gap_deg: 20.0      # ... without a gap wider than this (a box's edge: two directions 90 deg apart) ...
+    max_gap_mm: 3.0        # ... or than this along the circle, whichever is wider (a thin shaft's few points)
+    max_radius_mm: 60.0
+    min_share: 0.2         # of the seeds, this share gives a circle, or no tube
+    part_share: 0.2        # beside a surface of revolution: more than this share of the surface off it (a
+                           # ball's 9% off its sphere is noise and fingers, which are tubes too: 1.5 -> 9.4 mm)
+    step_deg: 10.0         # each circle completed by points this far apart
+    carve_margin_mm: 2.0   # a circle's points tested this far inside it against the views' free space ...
+    max_carved: 0.1        # ... more than this share seen past: the circle is dropped
+    max_points: 6000
+    seed: 0
   prior_offset_mm: 2.0     # a prior's point: the field reads +-this this far out / in along its normal (L_sym)
   convex_bound: false      # nothing of the object beyond the convex hull of the observed surface, the prior's
   convex_margin_mm: 3.0    # points and their shadows on the table, grown by this. Off: on the seed-100 sets it
@@ -75,7 +97,10 @@ support:                   # the table the object stood on: beyond it is outside
   inlier_mm: 3.0           # RANSAC on each keyframe crop's background pixels
   min_points: 300
   min_inlier_share: 0.6    # of the background: the crop's background is that plane
-  contact_mm: 10.0         # the object's lowest observed points touch it (after its table pixels are removed)
+  contact_mm: 20.0         # the object's lowest observed points touch it (after its table pixels are removed): a
+                           # camera above misses an object's lowest band (a jar's rim under its bulge, a ragged
+                           # mask: 8.8 mm clean, 12 mm hard), a lifted one is far higher; a plane below a slightly
+                           # lifted object still bounds it (10 -> 20: held jar hard 2.25 -> 1.92 mm Chamfer)
   max_points: 5000
   trials: 200
   seed: 0

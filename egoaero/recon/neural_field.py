@@ -21,7 +21,8 @@ observed points (geometric initialisation), so unobserved space is closed smooth
 support planes (the table the object stood on, egoaero.recon.support) say the space beyond them is outside, by
 at least the distance to them, and so do the faces of the convex hull of all the object is known to reach
 (egoaero.recon.completion.convex_bounds). The unseen side is completed by the observed surface's symmetry where
-it has one (L_sym: a surface of revolution, egoaero.recon.symmetry, or mirror planes, egoaero.recon.mirror).
+it has one (L_sym: a surface of revolution, egoaero.recon.symmetry, or mirror planes, egoaero.recon.mirror) and by
+its circular cross-sections where it is a tube that may bend (egoaero.recon.tube: a banana, a tool's shaft).
 
 Implements :class:`egoaero.object.field.ObjectField`, so tracking's E_sdf can use it.
 Written by hand: no maintained library trains an SDF from posed, masked RGB-D with these losses on CPU.
@@ -41,9 +42,10 @@ from skimage.measure import marching_cubes
 from egoaero.geometry import se3
 from egoaero.geometry.plane import Plane
 from egoaero.object.field import FieldSample
-from egoaero.recon.completion import SeenPast, convex_bounds, oriented_normals
+from egoaero.recon.completion import SeenPast, VirtualSurface, convex_bounds, oriented_normals
 from egoaero.recon.mirror import Mirror, MirrorConfig, mirror_prior
 from egoaero.recon.symmetry import Revolution, SymmetryConfig, revolution_prior
+from egoaero.recon.tube import Tube, TubeConfig, tube_prior
 
 
 @dataclass(frozen=True)
@@ -81,6 +83,7 @@ class NeuralFieldConfig:
     pose_warmup: float = 0.2      # share of the iterations the field trains alone before the poses move
     symmetry: SymmetryConfig = field(default_factory=SymmetryConfig)
     mirror: MirrorConfig = field(default_factory=MirrorConfig)
+    tube: TubeConfig = field(default_factory=TubeConfig)
     prior_offset_mm: float = 2.0  # a prior's point: the field reads +-this this far out / in along its normal
     convex_bound: bool = False    # nothing of the object beyond the convex hull of what it is known to reach ...
     convex_margin_mm: float = 3.0  # ... grown by this (egoaero.recon.completion.convex_bounds)
@@ -190,6 +193,19 @@ def _symmetry_prior(surface: np.ndarray, normals: np.ndarray, axes: np.ndarray, 
                         np.array([p.normal for p in support]).reshape(-1, 3))
 
 
+def _tube_prior(surface: np.ndarray, normals: np.ndarray, seen_past: SeenPast, symmetry: Revolution | Mirror | None,
+                cfg: TubeConfig) -> Tube | None:
+    """The tube prior where the symmetry leaves part of the object to it: everywhere beside mirror planes or
+    none; beside a surface of revolution only on the points it does not fit, and only where those are a part of
+    the object (more than cfg.part_share of it: a tool's shaft) rather than the noise and hand bleed around a
+    fit that holds (a ball's 9%: fingers are tubes too, and were completed as a blob on it)."""
+    if not isinstance(symmetry, Revolution):
+        return tube_prior(surface, normals, seen_past, cfg)
+    if 1.0 - symmetry.inliers.mean() <= cfg.part_share:
+        return None
+    return tube_prior(surface, normals, seen_past, cfg, explained=symmetry.inliers)
+
+
 def _so3_exp(omega: torch.Tensor) -> torch.Tensor:
     """(V,3) rotation vectors -> (V,3,3) rotations (Rodrigues; finite gradients at zero)."""
     theta2 = (omega**2).sum(1, keepdim=True)[..., None] + 1e-12
@@ -247,6 +263,8 @@ class NeuralObjectField:
         # The symmetry whose copies of the observed surface supervised the unseen surface (L_sym), or None: a
         # surface of revolution (egoaero.recon.symmetry) or, where there is none, mirror planes (recon.mirror).
         self.symmetry: Revolution | Mirror | None = None
+        # The circular cross-sections (egoaero.recon.tube) that completed what the symmetry does not, or None.
+        self.tube: Tube | None = None
         self._trained = False
 
     # -- the SDF -------------------------------------------------------------------------------------------------
@@ -326,14 +344,20 @@ class NeuralObjectField:
             return field_._carved(x, hull).cpu().numpy()
         normals = oriented_normals(surface, -rays.direction[obj], cfg.symmetry.normal_neighbours)
         field_.symmetry = _symmetry_prior(surface, normals, axes, seen_past, support, cfg)
+        field_.tube = _tube_prior(surface, normals, seen_past, field_.symmetry, cfg.tube)
         bounds = list(support)
         if cfg.convex_bound:
-            known = surface if field_.symmetry is None else np.concatenate([surface,
-                                                                            field_.symmetry.completion.points])
+            known = np.concatenate([surface, field_.completion().points])
             bounds += convex_bounds(known, support, cfg.convex_margin_mm * 1e-3, cfg.convex_points,
                                     np.random.default_rng(cfg.seed))
         field_._train(rays, bounds, hull, np.stack([v.pose for v in views]), tables=len(support))
         return field_
+
+    def completion(self) -> VirtualSurface:
+        """The priors' virtual surface (canonical frame): the symmetry's and the tube's, together."""
+        parts = [p.completion for p in (self.symmetry, self.tube) if p is not None]
+        return VirtualSurface(np.concatenate([p.points for p in parts]) if parts else np.zeros((0, 3)),
+                              np.concatenate([p.normals for p in parts]) if parts else np.zeros((0, 3)))
 
     def _hull(self, views: list[View]) -> _Hull:
         """What the space tests need, all views stacked: each view's label is its object silhouette, background
@@ -429,8 +453,8 @@ class NeuralObjectField:
         def beyond_support(x: torch.Tensor) -> torch.Tensor:
             """(..., 3) points -> (...) their largest signed distance beyond a support plane (> 0: outside)."""
             return (x @ planes_n.T + planes_d).amax(dim=-1)
-        virtual = None if self.symmetry is None else self.symmetry.completion
-        if virtual is not None and len(virtual):
+        virtual = self.completion()
+        if len(virtual):
             sym_x, sym_n = T(virtual.points), T(virtual.normals)
         else:
             sym_x = sym_n = None

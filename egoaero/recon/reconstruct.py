@@ -20,6 +20,7 @@ from egoaero.recon.mirror import Mirror
 from egoaero.recon.neural_field import NeuralFieldConfig, NeuralObjectField, View, extract_mesh
 from egoaero.recon.support import SupportConfig, table_support
 from egoaero.recon.symmetry import Revolution
+from egoaero.recon.tube import Tube
 
 # "cad" is no reconstruction: the oracle mesh of gt/ with the oracle poses (tracker.method=gt), the paper's
 # "with object CAD" row (egoaero.pipeline.reconstruct_object)
@@ -96,12 +97,20 @@ def coarse_mesh(views: list[View], cfg: ReconConfig) -> tuple[trimesh.Trimesh, d
         mesh = extract_mesh(fieldn, cfg.mesh_resolution)
         info: dict[str, Any] = {"losses": fieldn.losses, "support_planes": len(planes),
                                 "pose_refinement": _corrections(views, fieldn.view_poses),
-                                "symmetry": _symmetry(fieldn.symmetry)}
+                                "symmetry": _symmetry(fieldn.symmetry), "tube": _tube(fieldn.tube)}
     else:
         mesh, info = _tsdf_mesh(views, cfg.tsdf), {}
     if mesh is None or len(mesh.faces) == 0:
         raise ValueError(f"recon.method={cfg.method}: the keyframes gave no surface")
     return clean(mesh), info
+
+
+def _tube(tube: Tube | None) -> dict[str, Any] | None:
+    """What the tube prior found, or None where it was not used."""
+    if tube is None:
+        return None
+    return {"circles": len(tube.radii), "seed_share": round(tube.share, 3), "points": len(tube.completion),
+            "radius_mm_median": round(float(np.median(tube.radii)) * 1e3, 2)}
 
 
 def _symmetry(prior: Revolution | Mirror | None) -> dict[str, Any] | None:

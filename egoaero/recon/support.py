@@ -32,7 +32,7 @@ class SupportConfig:
     inlier_mm: float = 3.0          # RANSAC: a background point within this of the plane is on it
     min_points: int = 300           # background points with depth the crop needs
     min_inlier_share: float = 0.6   # of the background points: the crop's background is that plane
-    contact_mm: float = 10.0        # the object's lowest observed points are within this of the plane
+    contact_mm: float = 20.0        # the object's lowest observed points are within this of the plane
     max_points: int = 5000          # background points subsampled for the fit
     trials: int = 200
     seed: int = 0

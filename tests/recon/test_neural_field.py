@@ -153,11 +153,16 @@ def test_a_cylinder_seen_from_one_side_is_completed_behind_its_axis():
         return 1e3 * float(np.median(trimesh.proximity.closest_point(mesh, back)[1])), field
 
     with_prior, field = back_error_mm(FAST)
-    without, _ = back_error_mm(dataclasses.replace(FAST, symmetry=dataclasses.replace(FAST.symmetry,
-                                                                                       enabled=False)))
+    no_revolution = dataclasses.replace(FAST, symmetry=dataclasses.replace(FAST.symmetry, enabled=False))
+    tube_only, tubed = back_error_mm(no_revolution)
+    without, _ = back_error_mm(dataclasses.replace(no_revolution, tube=dataclasses.replace(FAST.tube, enabled=False),
+                                                   mirror=dataclasses.replace(FAST.mirror, enabled=False)))
     assert field.symmetry is not None and abs(field.symmetry.axis[2]) > 0.99
-    # Measured: the back wall 0.87 mm off (median) with the prior, 8.2 mm without (closed a few mm behind the axis).
-    assert with_prior < 2.5 and without > 2 * with_prior, (with_prior, without)
+    assert field.tube is None and tubed.tube is not None  # the revolution fits all of it: nothing left to a tube
+    # Measured: the back wall 0.76 mm off (median) with the revolution prior, 0.88 without it (its circular
+    # cross-sections, the tube prior, beside mirror planes), 8.2 mm with no prior (closed a few mm behind the axis).
+    assert with_prior < 2.5 and tube_only < 2.5 and without > 2 * max(with_prior, tube_only), (with_prior,
+                                                                                               tube_only, without)
 
 
 def test_a_box_seen_from_the_front_is_completed_behind_by_its_mirror_planes():
