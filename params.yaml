@@ -369,6 +369,7 @@ recon:
       max_points: 6000
       seed: 0
     prior_offset_mm: 2.0
+    prior_free_mm: 0.0
     convex_bound: false
     convex_margin_mm: 3.0
     convex_points: 6000

@@ -85,6 +85,7 @@ neural:                    # Omega_theta: positional encoding + MLP (SDF residua
     max_points: 6000
     seed: 0
   prior_offset_mm: 2.0     # a prior's point: the field reads +-this this far out / in along its normal (L_sym)
+  prior_free_mm: 0.0       # ... and outside out to this along it, where no other known surface comes near
   convex_bound: false      # nothing of the object beyond the convex hull of the observed surface, the prior's
   convex_margin_mm: 3.0    # points and their shadows on the table, grown by this. Off: on the seed-100 sets it
                            # took accuracy 1.44 -> 1.30 mm (clean), 1.78 -> 1.67 (hard), but cut what no view saw

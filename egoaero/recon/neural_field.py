@@ -37,6 +37,7 @@ import cv2
 import numpy as np
 import torch
 import trimesh
+from scipy.spatial import cKDTree
 from skimage.measure import marching_cubes
 
 from egoaero.geometry import se3
@@ -85,6 +86,7 @@ class NeuralFieldConfig:
     mirror: MirrorConfig = field(default_factory=MirrorConfig)
     tube: TubeConfig = field(default_factory=TubeConfig)
     prior_offset_mm: float = 2.0  # a prior's point: the field reads +-this this far out / in along its normal
+    prior_free_mm: float = 0.0    # ... and outside out to this along it, where no other known surface is near
     convex_bound: bool = False    # nothing of the object beyond the convex hull of what it is known to reach ...
     convex_margin_mm: float = 3.0  # ... grown by this (egoaero.recon.completion.convex_bounds)
     convex_points: int = 6000     # the hull of an even subsample of those points
@@ -204,6 +206,21 @@ def _tube_prior(surface: np.ndarray, normals: np.ndarray, seen_past: SeenPast, s
     if 1.0 - symmetry.inliers.mean() <= cfg.part_share:
         return None
     return tube_prior(surface, normals, seen_past, cfg, explained=symmetry.inliers)
+
+
+def _free_reach(virtual: VirtualSurface, observed: np.ndarray, reach: float, steps: int = 10) -> np.ndarray:
+    """(M,) how far (metres, up to `reach`) out along each prior point's normal no other known point (observed
+    surface (N,3), or the prior's) comes nearer than 0.7 of the way: the free space in front of it."""
+    if reach <= 0:
+        return np.zeros(len(virtual))
+    tree = cKDTree(np.concatenate([observed, virtual.points]))
+    free = np.zeros(len(virtual))
+    open_ = np.ones(len(virtual), bool)
+    for t in np.linspace(reach / steps, reach, steps):
+        d = tree.query(virtual.points + t * virtual.normals)[0]
+        open_ &= d >= 0.7 * t
+        free[open_] = t
+    return free
 
 
 def _so3_exp(omega: torch.Tensor) -> torch.Tensor:
@@ -456,8 +473,11 @@ class NeuralObjectField:
         virtual = self.completion()
         if len(virtual):
             sym_x, sym_n = T(virtual.points), T(virtual.normals)
+            obj = rays.kind == _OBJECT
+            observed = rays.origin[obj] + rays.direction[obj] * rays.distance[obj, None]
+            sym_reach = T(_free_reach(virtual, observed, cfg.prior_free_mm * 1e-3))
         else:
-            sym_x = sym_n = None
+            sym_x = sym_n = sym_reach = None
         delta = cfg.prior_offset_mm * 1e-3
         sums: dict[str, float] = {}
         for step in range(cfg.iterations):
@@ -560,8 +580,15 @@ class NeuralObjectField:
                 target = torch.cat([torch.zeros(len(j)), torch.full((len(j),), delta),
                                     torch.full((len(j),), -delta)]).to(ss)
                 terms["sym"] = ((ss - target) / tr).pow(2).mean()
-            weight = {"sym": w.sym, "surf": w.surf, "rgb": w.rgb, "free": w.free, "free_bg": w.free, "occ": w.occ,
-                      "eik": w.eik, "support": w.support, "bound": w.free, "hull": w.free}
+                if cfg.prior_free_mm > 0:
+                    # Out along the normal, as far as no other known surface comes near, the space is outside
+                    # by at least half the distance (like the free space in front of a measured point).
+                    t = delta + torch.rand(len(j), generator=gen).to(ss) * (sym_reach[j] - delta).clamp(min=0)
+                    sf, _ = self._sdf_torch(xs_ + t[:, None] * ns_)
+                    terms["sym_free"] = (torch.relu(0.5 * t - sf) / tr).pow(2).mean()
+            weight = {"sym": w.sym, "sym_free": w.sym, "surf": w.surf, "rgb": w.rgb, "free": w.free,
+                      "free_bg": w.free, "occ": w.occ, "eik": w.eik, "support": w.support, "bound": w.free,
+                      "hull": w.free}
             loss = sum(weight[k] * v for k, v in terms.items())
             opt.zero_grad()
             loss.backward()  # type: ignore[union-attr]

@@ -61,3 +61,15 @@ def test_the_convex_bound_closes_what_was_seen_and_reaches_the_table():
     low = np.array([[0.0, -0.03, 0.01]])  # below the lowest seen point, above the table
     assert _beyond(bounds, low)[0] > 0.01 and _beyond(on_table, low)[0] < 0
     assert convex_bounds(wall[:, :2].copy() @ np.eye(2, 3), [], 0.003, 4000, rng) == []  # flat: no bound
+
+
+def test_a_priors_free_reach_stops_where_another_known_surface_comes_near():
+    from egoaero.recon.neural_field import _free_reach
+
+    # Two prior points facing +x; a known (observed) wall 8 mm in front of the first only.
+    virtual = VirtualSurface(np.array([[0.0, 0.0, 0.0], [0.0, 0.1, 0.0]]), np.array([[1.0, 0.0, 0.0]] * 2))
+    side = np.linspace(-0.01, 0.01, 21)
+    wall = np.stack(np.meshgrid([0.008], side, side), -1).reshape(-1, 3)
+    reach = _free_reach(virtual, wall, 0.02)
+    assert 0.002 <= reach[0] < 0.008 and reach[1] == 0.02, reach
+    assert not _free_reach(virtual, wall, 0.0).any()
