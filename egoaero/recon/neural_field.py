@@ -130,6 +130,11 @@ class _Rays:
     gray: np.ndarray
     view: np.ndarray
 
+    def observed_surface(self) -> np.ndarray:
+        """(N,3) the measured surface points of the object rays, canonical frame, metres."""
+        obj = self.kind == _OBJECT
+        return self.origin[obj] + self.direction[obj] * self.distance[obj, None]
+
 
 @dataclass
 class _Hull:
@@ -346,7 +351,7 @@ class NeuralObjectField:
         obj = rays.kind == _OBJECT
         if obj.sum() < 50:
             raise ValueError(f"the keyframes hold only {int(obj.sum())} object pixels with depth (need >= 50)")
-        surface = rays.origin[obj] + rays.direction[obj] * rays.distance[obj, None]
+        surface = rays.observed_surface()
         axes = _natural_axes(surface, support)
         local = surface @ axes
         lo, hi = np.percentile(local, 1, axis=0), np.percentile(local, 99, axis=0)
@@ -473,9 +478,9 @@ class NeuralObjectField:
         virtual = self.completion()
         if len(virtual):
             sym_x, sym_n = T(virtual.points), T(virtual.normals)
-            obj = rays.kind == _OBJECT
-            observed = rays.origin[obj] + rays.direction[obj] * rays.distance[obj, None]
-            sym_reach = T(_free_reach(virtual, observed, cfg.prior_free_mm * 1e-3))
+            sym_reach = None
+            if cfg.prior_free_mm > 0:  # the KD-tree walk only where its samples are drawn
+                sym_reach = T(_free_reach(virtual, rays.observed_surface(), cfg.prior_free_mm * 1e-3))
         else:
             sym_x = sym_n = sym_reach = None
         delta = cfg.prior_offset_mm * 1e-3
@@ -580,7 +585,7 @@ class NeuralObjectField:
                 target = torch.cat([torch.zeros(len(j)), torch.full((len(j),), delta),
                                     torch.full((len(j),), -delta)]).to(ss)
                 terms["sym"] = ((ss - target) / tr).pow(2).mean()
-                if cfg.prior_free_mm > 0:
+                if sym_reach is not None:
                     # Out along the normal, as far as no other known surface comes near, the space is outside
                     # by at least half the distance (like the free space in front of a measured point).
                     t = delta + torch.rand(len(j), generator=gen).to(ss) * (sym_reach[j] - delta).clamp(min=0)
