@@ -44,6 +44,8 @@ from egoaero.io.task import Task, read_task
 from egoaero.robot.config import EnvConfig
 from egoaero.contact.regions import joint_fingers
 from egoaero.robot.hand import FINGERTIP_HUMAN, robot_hand
+from egoaero.robot.terms import (Measured, Reference, clip, non_contact_penetration, observation_extra,
+                                 reward_terms, six_d, tracking_errors)
 from egoaero.timeline import hold_nearest
 
 ENV_ID = "EgoAeroTrack-v1"
@@ -51,19 +53,18 @@ STAGES = ("tracking", "residual")
 _NEAR = 0.05  # metres: keypoints farther than this from every surface sample are "far" (+inf distance)
 
 
-def rotation_distance(Ra: torch.Tensor, Rb: torch.Tensor) -> torch.Tensor:
-    """(N,) geodesic angle, radians, between rotation matrices (N,3,3)."""
-    c = ((Ra * Rb).sum(dim=(-2, -1)) - 1.0) / 2.0  # trace(Ra^T Rb); einsum costs 3x more on tiny CPU tensors
-    return torch.arccos(torch.clamp(c, -1.0, 1.0))
-
-
-def _six_d(R: torch.Tensor) -> torch.Tensor:
-    """(...,6) the first two columns of rotation matrices (...,3,3), a continuous rotation code."""
-    return R[..., :, :2].reshape(*R.shape[:-2], 6)
+def _torch(x: Any) -> torch.Tensor:
+    """A numpy array as a torch tensor sharing its memory (a tensor passes through; a read-only view, such as a
+    broadcast, is copied: torch tensors are writable)."""
+    if isinstance(x, torch.Tensor):
+        return x
+    return torch.from_numpy(np.ascontiguousarray(x) if x.flags.writeable else np.array(x))
 
 
 class TaskReference:
-    """The task's reference trajectories as torch tensors (T frames, table frame), invalid frames held."""
+    """The task's reference trajectories (T frames, table frame, invalid frames held) twice: `numpy` for the single
+    CPU env's arithmetic and `torch` on the env's device (egoaero.robot.terms.Reference), plus the object's
+    (T,4) wxyz quaternions (as ManiSkill) for resets."""
 
     def __init__(self, task: Task, device: torch.device) -> None:
         r = task.reference
@@ -71,26 +72,28 @@ class TaskReference:
         hv = r["hand_valid"].astype(bool)
         if not ov.any() or not hv.any():
             raise ValueError(f"{task.root}: the task has no frame with a valid {'object' if not ov.any() else 'hand'}")
-        obj = hold_nearest(r["object_poses"], ov)
-        wrist = hold_nearest(r["wrist_poses"], hv)
-
-        def t(x):
-            return torch.as_tensor(np.asarray(x, np.float32), device=device)
-
-        self.T = task.frames
+        obj = hold_nearest(r["object_poses"], ov).astype(np.float32)
+        wrist = hold_nearest(r["wrist_poses"], hv).astype(np.float32)
+        keypoints = hold_nearest(r["human_keypoints"], hv).astype(np.float32)
+        contact = r["finger_contact"].astype(bool)
+        T = task.frames
+        arrays = {
+            "object_pos": obj[:, :3, 3], "object_R": obj[:, :3, :3],
+            "object_vel": (np.gradient(obj[:, :3, 3], axis=0) * task.fps).astype(np.float32),
+            "wrist_pos": wrist[:, :3, 3], "wrist_R": wrist[:, :3, :3],
+            "wrist_vel": (np.gradient(wrist[:, :3, 3], axis=0) * task.fps).astype(np.float32),
+            "keypoints": keypoints, "tips": keypoints[:, :5],
+            "robot_qpos": np.asarray(r["robot_qpos"], np.float32),
+            "finger_contact": contact, "contact_weight": contact.astype(np.float32),
+            "wrist_code": np.concatenate([wrist[:, :3, 3], six_d(wrist[:, :3, :3])], axis=-1),
+            "object_code": np.concatenate([obj[:, :3, 3], six_d(obj[:, :3, :3])], axis=-1),
+            "phase": (np.arange(T, dtype=np.float32) / max(T - 1, 1))[:, None],
+        }
+        self.T = T
         self.fps = task.fps
-        self.object_pos, self.object_R = t(obj[:, :3, 3]), t(obj[:, :3, :3])
-        self.object_quat = t(quaternion_from_matrix(obj[:, :3, :3]))  # (w, x, y, z), as ManiSkill
-        self.object_vel = t(np.gradient(obj[:, :3, 3], axis=0) * task.fps)
-        self.wrist_pos, self.wrist_R = t(wrist[:, :3, 3]), t(wrist[:, :3, :3])
-        self.wrist_vel = t(np.gradient(wrist[:, :3, 3], axis=0) * task.fps)
-        self.keypoints = t(hold_nearest(r["human_keypoints"], hv))
-        self.tips = self.keypoints[:, :5]
-        self.robot_qpos = t(r["robot_qpos"])
-        self.finger_contact = torch.as_tensor(r["finger_contact"].astype(bool), device=device)
-        # (T,9) position + 6-D rotation codes, the rows of the observation's future reference targets
-        self.wrist_code = torch.cat([self.wrist_pos, _six_d(self.wrist_R)], dim=-1)
-        self.object_code = torch.cat([self.object_pos, _six_d(self.object_R)], dim=-1)
+        self.numpy = Reference(**{k: np.ascontiguousarray(v) for k, v in arrays.items()})
+        self.torch = Reference(**{k: torch.as_tensor(v, device=device) for k, v in vars(self.numpy).items()})
+        self.object_quat = torch.as_tensor(quaternion_from_matrix(obj[:, :3, :3]).astype(np.float32), device=device)
 
 
 @register_env(ENV_ID, max_episode_steps=100_000)
@@ -159,7 +162,9 @@ class EgoAeroTrackEnv(BaseEnv):
         if self.scene.can_render():
             builder.add_visual_from_file(str(self.task.path(head["visual"])))
         self.ref = TaskReference(self.task, self.device)
-        builder.initial_pose = sapien.Pose(self.ref.object_pos[0].cpu().numpy(), self.ref.object_quat[0].cpu().numpy())
+        # The per-step arithmetic's arrays (egoaero.robot.terms): numpy for the single CPU env, torch on the GPU.
+        self._ref = self.ref.torch if self.gpu_sim_enabled else self.ref.numpy
+        builder.initial_pose = sapien.Pose(self.ref.numpy.object_pos[0], self.ref.object_quat[0].cpu().numpy())
         self.obj = builder.build(name="object")
         # A reconstructed object and a retargeted hand can start overlapping (a reset at a grasp frame): PhysX's
         # default depenetration speed then throws the hand metres away in one step.
@@ -168,9 +173,9 @@ class EgoAeroTrackEnv(BaseEnv):
             body.max_depenetration_velocity = self.cfg.max_depenetration_velocity
         mesh = trimesh.load(self.task.path(head["visual"]), force="mesh")
         self._surface = SurfaceSamples.from_mesh(mesh, 4000, np.random.default_rng(0))
-        self._shape_code = torch.as_tensor(self._basis_point_code(), dtype=torch.float32, device=self.device)
+        self._shape_code = self._native(self._basis_point_code().astype(np.float32))
         self._map_joints()
-        self._ahead = torch.arange(1, self.cfg.future_frames + 1, device=self.device)[None]
+        self._ahead = self._native(np.arange(1, self.cfg.future_frames + 1)[None])
         self._start = torch.zeros(self.num_envs, dtype=torch.long, device=self.device)  # (N,) episode start frames
         self._prev_target: torch.Tensor | None = None  # (N,A) the previous control step's joint targets
         self._feedforward: torch.Tensor | None = None
@@ -207,10 +212,14 @@ class EgoAeroTrackEnv(BaseEnv):
         self._distal_links = [links[n] for n in self.hand_spec.distal_links]
         # the finger of each keypoint row (tips, then the intermediate keypoints), from their MANO joints
         human = list(FINGERTIP_HUMAN) + list(self.hand_spec.keypoint_human)
-        self._keypoint_finger = torch.as_tensor(joint_fingers()[human], device=self.device)
+        self._keypoint_finger = self._native(joint_fingers()[human])
         self._base_link = links[self.hand_spec.base_link]
         base_to_palm = np.linalg.inv(np.asarray(self.task.header["robot"]["palm_to_base"], float))
-        self._base_to_palm = torch.as_tensor(base_to_palm, dtype=torch.float32, device=self.device)
+        self._base_to_palm = self._native(base_to_palm.astype(np.float32))
+
+    def _native(self, x: np.ndarray) -> Any:
+        """A numpy array as the per-step arithmetic takes it: as is on the CPU, a torch tensor on the GPU."""
+        return torch.as_tensor(x, device=self.device) if self.gpu_sim_enabled else x
 
     def driven_to_qpos(self, q: np.ndarray) -> np.ndarray:
         """(N,Q) articulation qpos (mimic joints resolved) of driven configurations q (N,D) in the task's order."""
@@ -220,7 +229,7 @@ class EgoAeroTrackEnv(BaseEnv):
     def reference_action(self, frame: torch.Tensor) -> torch.Tensor:
         """(N,A) the pd_joint_pos action holding the retargeted joints of reference frames `frame` (N,)."""
         f = torch.clamp(frame, 0, self.ref.T - 1)
-        return self.ref.robot_qpos[f][:, self._action_index]
+        return self.ref.torch.robot_qpos[f][:, self._action_index]
 
     # --- episodes ------------------------------------------------------------------------------------------------
     def _initialize_episode(self, env_idx: torch.Tensor, options: dict):
@@ -228,7 +237,7 @@ class EgoAeroTrackEnv(BaseEnv):
         gen = self._episode_rng
         k = gen.randint(0, max(self.ref.T - 1, 1), b) if self.random_start else np.zeros(b, int)
         self._start[env_idx] = torch.as_tensor(k, dtype=torch.long, device=self.device)
-        q0 = self.ref.robot_qpos.cpu().numpy()[k]
+        q0 = self.ref.numpy.robot_qpos[k]
         qpos = torch.as_tensor(self.driven_to_qpos(q0), dtype=torch.float32, device=self.device)
         self.agent.robot.set_qpos(qpos)
         self.agent.robot.set_qvel(torch.zeros_like(qpos))
@@ -244,7 +253,7 @@ class EgoAeroTrackEnv(BaseEnv):
         qz = torch.as_tensor(np.stack([np.cos(yaw / 2), 0 * yaw, 0 * yaw, np.sin(yaw / 2)], 1), dtype=torch.float32,
                              device=self.device)
         kt = self._start[env_idx]
-        p = self.ref.object_pos[kt].clone()
+        p = self.ref.torch.object_pos[kt].clone()
         p[:, :2] += dxy
         q = _quat_mul(qz, self.ref.object_quat[kt])
         self.obj.set_pose(Pose.create_from_pq(p, q))
@@ -292,47 +301,80 @@ class EgoAeroTrackEnv(BaseEnv):
         self._residual = residual
 
     # --- state ---------------------------------------------------------------------------------------------------
+    # The readers below return the arithmetic's arrays: numpy for the single CPU env (the raw PhysX components'
+    # values, 15x cheaper to read than ManiSkill's batched structs), torch batched on the GPU.
     @property
     def frame(self) -> torch.Tensor:
         """(N,) the reference frame the current state is compared with."""
         return torch.clamp(self._start + self.elapsed_steps.long(), 0, self.ref.T - 1)
 
-    def _positions(self, links) -> torch.Tensor:
+    def _episode_index(self) -> Any:
+        """(N,) int frames since the reference's start: the episode's start frame plus the steps taken (unclamped)."""
+        if self.gpu_sim_enabled:
+            return self._start + self.elapsed_steps.long()
+        return np.array([int(self._start[0]) + int(self.elapsed_steps[0])])
+
+    def _positions(self, links) -> Any:
         """(N,L,3) link origins, table frame."""
         if self.gpu_sim_enabled:
             return torch.stack([link.pose.p for link in links], dim=1)
-        # CPU simulation: the raw components' poses are 15x cheaper to read than ManiSkill's batched Pose structs.
-        p = np.array([[o.entity_pose.p for o in link._objs] for link in links], np.float32)  # (L,N,3)
-        return torch.as_tensor(p.transpose(1, 0, 2), device=self.device)
+        return np.array([[o.entity_pose.p for o in link._objs] for link in links], np.float32).transpose(1, 0, 2)
 
-    def _matrix(self, entity) -> torch.Tensor:
+    def _matrix(self, entity) -> Any:
         """(N,4,4) pose of a ManiSkill actor or link, table frame."""
         if self.gpu_sim_enabled:
             return entity.pose.to_transformation_matrix()
         # actors hold sapien Entities (.pose), links physx link components (.entity_pose)
-        m = np.array([(o.pose if isinstance(o, sapien.Entity) else o.entity_pose).to_transformation_matrix()
-                      for o in entity._objs], np.float32)
-        return torch.as_tensor(m, device=self.device)
+        return np.array([(o.pose if isinstance(o, sapien.Entity) else o.entity_pose).to_transformation_matrix()
+                         for o in entity._objs], np.float32)
+
+    def _object_velocity(self) -> Any:
+        """(N,6) the object's linear (m/s) then angular (rad/s) velocity."""
+        if self.gpu_sim_enabled:
+            return torch.cat([self.obj.linear_velocity, self.obj.angular_velocity], dim=-1)
+        body = self.obj._bodies[0]
+        return np.concatenate([body.linear_velocity, body.angular_velocity])[None].astype(np.float32)
+
+    def _palm_velocity(self) -> Any:
+        """(N,3) linear velocity of the robot's base link, m/s."""
+        if self.gpu_sim_enabled:
+            return self._base_link.linear_velocity
+        return np.asarray(self._base_link._objs[0].linear_velocity, np.float32)[None]
+
+    def _joint_power(self) -> Any:
+        """(N,) sum over the joints of |joint force x joint velocity|, W."""
+        if self.gpu_sim_enabled:
+            robot = self.agent.robot
+            return (robot.get_qf() * robot.get_qvel()).abs().sum(-1)
+        px = self.agent.robot._objs[0]
+        return np.abs(px.qf * px.qvel).sum(-1, keepdims=True).astype(np.float32)
+
+    def _as_arithmetic(self, x: torch.Tensor) -> Any:
+        """A torch tensor (an action) as the arithmetic's array."""
+        return x if self.gpu_sim_enabled else x.detach().cpu().numpy().astype(np.float32)
 
     def robot_keypoints(self) -> torch.Tensor:
         """(N,K,3) robot tips then intermediate keypoints, rows matching the human keypoints, table frame."""
-        return self._positions(self._keypoint_links)
+        return _torch(self._positions(self._keypoint_links))
 
     def robot_palm(self) -> tuple[torch.Tensor, torch.Tensor]:
         """(N,3), (N,3,3) the robot's palm frame (its base link through the task's fixed offset)."""
-        palm = self._matrix(self._base_link) @ self._base_to_palm
+        palm = _torch(self._palm_matrix())
         return palm[:, :3, 3], palm[:, :3, :3]
 
-    def keypoint_distances(self, keypoints: torch.Tensor, object_matrix: torch.Tensor) -> torch.Tensor:
+    def _palm_matrix(self) -> Any:
+        return self._matrix(self._base_link) @ self._base_to_palm
+
+    def keypoint_distances(self, keypoints: Any, object_matrix: Any) -> Any:
         """(N,K) signed distances of robot keypoints (N,K,3) to the object surface, metres, > 0 outside, +inf beyond
         the nearness radius (the nearest sample's normal decides the sign, trustworthy only near the surface);
         object_matrix (N,4,4) the object's pose."""
-        pose = object_matrix.cpu().numpy().astype(float)
-        sd, _ = batched_signed_distances(keypoints.cpu().numpy().astype(float), pose, self._surface, _NEAR,
+        as_np = [x.cpu().numpy() if isinstance(x, torch.Tensor) else x for x in (keypoints, object_matrix)]
+        sd, _ = batched_signed_distances(as_np[0].astype(float), as_np[1].astype(float), self._surface, _NEAR,
                                          workers=1)
-        return torch.as_tensor(sd, dtype=torch.float32, device=self.device)
+        return self._native(sd.astype(np.float32))
 
-    def contact_forces(self) -> torch.Tensor:
+    def contact_forces(self) -> Any:
         """(N,5) contact force magnitude, newtons, between each fingertip's distal link and the object."""
         if self.gpu_sim_enabled:
             return torch.stack([torch.linalg.norm(self.scene.get_pairwise_contact_forces(link, self.obj), dim=-1)
@@ -348,111 +390,63 @@ class EgoAeroTrackEnv(BaseEnv):
             if i is not None:
                 impulse[i] += sign * np.sum([p.impulse for p in contact.points], axis=0)
         force = np.linalg.norm(impulse, axis=1) / self.scene.px.timestep
-        return torch.as_tensor(force[None], dtype=torch.float32, device=self.device)
+        return force[None].astype(np.float32)
 
     def evaluate(self) -> dict[str, Any]:
         """Per-frame errors and the fail/success flags; also the step's measurements (keypoints, palm frame, and in
-        stage II the keypoint-surface distances and fingertip forces) that the observation and the reward reuse."""
-        f = self.frame
-        obj_T = self._matrix(self.obj)
-        pos_err = torch.linalg.norm(obj_T[:, :3, 3] - self.ref.object_pos[f], dim=-1)
-        rot_err = rotation_distance(obj_T[:, :3, :3], self.ref.object_R[f])
-        kp = self.robot_keypoints()
-        tip_err = torch.linalg.norm(kp[:, :5] - self.ref.tips[f], dim=-1).mean(dim=-1)
-        palm_p, palm_R = self.robot_palm()
+        stage II the keypoint-surface distances and fingertip forces), kept for the observation and the reward
+        of the same step (ManiSkill's step evaluates first). Values are torch tensors."""
+        step = self._episode_index()
+        palm = self._palm_matrix()
+        m = Measured(clip(step, 0, self.ref.T - 1), self._matrix(self.obj), self._positions(self._keypoint_links),
+                     palm[:, :3, 3], palm[:, :3, :3])
+        pos_err, rot_err, tip_err = tracking_errors(self._ref, m)
         out = {"object_position_error": pos_err, "object_rotation_error": rot_err, "fingertip_error": tip_err,
-               "frame": f, "keypoints": kp, "object_matrix": obj_T, "palm_position": palm_p, "palm_rotation": palm_R}
+               "frame": m.frame, "keypoints": m.keypoints, "object_matrix": m.object_matrix,
+               "palm_position": m.palm_position, "palm_rotation": m.palm_rotation}
         # a simulation that blew up (non-finite or metres-away keypoints) fails whatever the thresholds say
         fail = ~(tip_err <= self.cfg.max_hand_error)
         if self.stage == "residual":
             # Stage I tracks the hand alone (the paper's pi_I has no object state); stage II answers for the object
             # and for fingers that go through it, and measures what its observation and reward need.
-            sd = self.keypoint_distances(kp, obj_T)
-            # Non-contact penetration: a keypoint of a finger the reference does not have in contact, deep inside.
-            free = ~self.ref.finger_contact[f][:, self._keypoint_finger]
-            penetration = torch.where(free, -sd, torch.zeros_like(sd)).amax(dim=1).clamp(min=0)
-            fail |= ((pos_err > self.cfg.max_object_position_error)
-                     | (rot_err > np.deg2rad(self.cfg.max_object_rotation_error_deg))
-                     | (penetration > self.cfg.max_penetration))
-            out.update(penetration=penetration, keypoint_distance=sd, fingertip_force=self.contact_forces())
+            m.keypoint_distance = self.keypoint_distances(m.keypoints, m.object_matrix)
+            m.fingertip_force = self.contact_forces()
+            penetration = non_contact_penetration(self._ref, m, self._keypoint_finger)
+            fail = fail | ((pos_err > self.cfg.max_object_position_error)
+                           | (rot_err > np.deg2rad(self.cfg.max_object_rotation_error_deg))
+                           | (penetration > self.cfg.max_penetration))
+            out.update(penetration=penetration, keypoint_distance=m.keypoint_distance,
+                       fingertip_force=m.fingertip_force)
         if not self.early_termination:
-            fail = torch.zeros_like(fail)
-        out.update(success=(self._start + self.elapsed_steps >= self.ref.T - 1) & ~fail, fail=fail)
-        return out
+            fail = fail & False
+        out.update(success=(step >= self.ref.T - 1) & ~fail, fail=fail)
+        self._measured = m
+        return {k: _torch(v) for k, v in out.items()}
 
     # --- observations --------------------------------------------------------------------------------------------
-    def _future(self, x: torch.Tensor, frame: torch.Tensor) -> torch.Tensor:
-        """(N, future_frames * x[0].numel()) the reference rows after each env's frame (N,), held at the last."""
-        f = torch.clamp(frame[:, None] + self._ahead, max=self.ref.T - 1)
-        return x[f].reshape(len(f), -1)
-
     def _get_obs_extra(self, info: dict):
-        r, f = self.ref, info["frame"]
-        palm_p, palm_R = info["palm_position"], info["palm_rotation"]
-        kp = info["keypoints"]
-        obs = {
-            "phase": (f.float() / max(r.T - 1, 1))[:, None],
-            "palm_pose": torch.cat([palm_p, _six_d(palm_R)], dim=-1),
-            "keypoints": kp.reshape(len(palm_p), -1),
-            "ref_wrist": self._future(r.wrist_code, f),
-            "ref_keypoints": self._future(r.keypoints, f),
-            "ref_robot_qpos": self._future(r.robot_qpos, f),
-        }
+        state = None
         if self.stage == "residual":
-            obj_T = info["object_matrix"]
-            tip_d = torch.nan_to_num(info["keypoint_distance"][:, :5], posinf=_NEAR)
-            obs.update({
-                "object_pose": torch.cat([obj_T[:, :3, 3], _six_d(obj_T[:, :3, :3])], dim=-1),
-                "object_velocity": torch.cat([self.obj.linear_velocity, self.obj.angular_velocity], dim=-1),
-                "ref_object": self._future(r.object_code, f),
-                "shape_code": self._shape_code.expand(len(palm_p), -1),
-                "fingertip_distance": tip_d,
-                "fingertip_force": info["fingertip_force"],
-            })
-        return obs
+            state = {"object_velocity": self._object_velocity(), "shape_code": self._shape_code}
+        obs = observation_extra(self._ref, self._measured, self._ahead, state, _NEAR)
+        return {k: _torch(v) for k, v in obs.items()}
 
     # --- reward --------------------------------------------------------------------------------------------------
     def reward_terms(self, action: torch.Tensor, info: dict) -> dict[str, torch.Tensor]:
-        """The paper's reward terms for the current state (each (N,))."""
-        w, r, f = self.cfg.rewards, self.ref, info["frame"]
-        palm_p, palm_R = info["palm_position"], info["palm_rotation"]
-        palm_v = self._base_link.linear_velocity
-        r_wrist = torch.exp(-w.lambda_p * ((palm_p - r.wrist_pos[f]) ** 2).sum(-1)
-                            - w.lambda_R * rotation_distance(palm_R, r.wrist_R[f]) ** 2
-                            - w.lambda_v * ((palm_v - r.wrist_vel[f]) ** 2).sum(-1))
-        kp = info["keypoints"]
-        r_finger = torch.exp(-w.lambda_k * ((kp - r.keypoints[f]) ** 2).sum(-1)).mean(-1)
-        last = self._last_action if self._last_action is not None else action
-        power = (self.agent.robot.get_qf() * self.agent.robot.get_qvel()).abs().sum(-1)
-        r_smooth = torch.exp(-w.lambda_a * ((action - last) ** 2).sum(-1) - w.lambda_tau * power)
-        r_I = w.w_wrist * r_wrist + w.w_finger * r_finger + w.w_smooth * r_smooth
-        terms = {"wrist": r_wrist, "finger": r_finger, "smooth": r_smooth, "tracking": r_I}
-        if self.stage == "residual":
-            obj_T = info["object_matrix"]
-            obj_R = obj_T[:, :3, :3]
-            r_obj = torch.exp(-w.mu_p * ((obj_T[:, :3, 3] - r.object_pos[f]) ** 2).sum(-1)
-                              - w.mu_R * rotation_distance(obj_R, r.object_R[f]) ** 2
-                              - w.mu_v * ((self.obj.linear_velocity - r.object_vel[f]) ** 2).sum(-1))
-            tip_d = info["keypoint_distance"][:, :5]
-            active = r.finger_contact[f].float()
-            per = torch.exp(-w.mu_d * tip_d.clamp(min=0) ** 2) * (1 - torch.exp(-w.mu_F * info["fingertip_force"]))
-            n = active.sum(-1)
-            # Frames whose reference has no finger in contact skip the term (weight 0).
-            r_contact = torch.where(n > 0, (per * active).sum(-1) / n.clamp(min=1), torch.zeros_like(n))
-            res = self._residual if self._residual is not None else torch.zeros_like(action)
-            r_res = torch.exp(-w.mu_res * (res ** 2).sum(-1))
-            eta_c = torch.where(n > 0, torch.full_like(n, w.eta_c), torch.zeros_like(n))
-            total = (w.eta_I * r_I + w.eta_o * r_obj + eta_c * r_contact + w.eta_res * r_res) / (
-                w.eta_I + w.eta_o + eta_c + w.eta_res)
-            terms.update(object=r_obj, contact=r_contact, residual=r_res, total=total)
-        else:
-            terms["total"] = r_I / (w.w_wrist + w.w_finger + w.w_smooth)
-        return terms
+        """The paper's reward terms (egoaero.robot.terms.reward_terms) for the current state (each (N,)); the
+        previous action becomes `action`."""
+        a = self._as_arithmetic(action)
+        last = self._last_action if self._last_action is not None else a
+        residual = None if self._residual is None else self._as_arithmetic(self._residual)
+        obj_v = self._object_velocity()[:, :3] if self.stage == "residual" else None
+        terms = reward_terms(self.cfg.rewards, self._ref, self._measured, a, last, self._palm_velocity(),
+                             self._joint_power(), obj_v, residual)
+        self._last_action = a.copy() if isinstance(a, np.ndarray) else a.clone()
+        return {k: _torch(v) for k, v in terms.items()}
 
     def compute_dense_reward(self, obs: Any, action: torch.Tensor, info: dict):
         terms = self.reward_terms(action, info)
         info["reward_terms"] = terms
-        self._last_action = action.clone()
         return terms["total"]
 
     def compute_normalized_dense_reward(self, obs: Any, action: torch.Tensor, info: dict):

@@ -58,10 +58,10 @@ def run_rollout(env, policy: Policy, seed: int) -> Rollout:
     seconds = time.perf_counter() - t0
     f = np.asarray(frames)
     P, K = np.asarray(poses, float), np.asarray(kps, float)
-    obj_ref = u.ref.object_R.cpu().numpy()[f], u.ref.object_pos.cpu().numpy()[f]
+    obj_ref = u.ref.numpy.object_R[f], u.ref.numpy.object_pos[f]
     ref_T = np.tile(np.eye(4), (len(f), 1, 1))
     ref_T[:, :3, :3], ref_T[:, :3, 3] = obj_ref
-    human = u.ref.keypoints.cpu().numpy()[f]
+    human = u.ref.numpy.keypoints[f]
     errors = rollout_errors(P, ref_T, K, human, K[:, :5], human[:, :5])
     return Rollout(seed=seed, errors=errors, steps=steps, seconds=seconds, object_poses=P.astype(np.float32),
                    keypoints=K.astype(np.float32), frames=f)
