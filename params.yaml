@@ -545,6 +545,7 @@ policy:
   kind: replay
   seeds: 10
   seed: 0
+  video: none
   tracking:
     bounds:
       root_position: 0.02

@@ -4,6 +4,8 @@ kind: replay                # replay: the retarget-only baseline (open-loop reta
                             # stage II residual from train_residual
 seeds: 10                   # evaluation rollouts per task (reset noise and friction drawn per seed)
 seed: 0                     # rollout i uses seed + i; also the training seed
+video: none                 # none | cpu | gpu: evaluate also writes evaluate/rollout.mp4 of the first rollout,
+                            # rendered with this SAPIEN backend (cpu: Mesa's lavapipe, scripts/setup_system.sh)
 tracking:                   # stage I: bounded corrections u in [-1,1] around the retargeted joint targets
   bounds:
     root_position: 0.02     # metres, the floating base's x/y/z

@@ -3,7 +3,8 @@
 Input: build_task/ (the task directory). Outputs (egoaero.pipeline.outputs): POLICY_METRICS, the metrics
 contract's policy block (E_r, E_t, E_j, E_ft over successful rollouts, SR over all, with the policy kind and the
 thresholds); POLICY_ROLLOUTS, one record per rollout (seed, errors, success, steps, seconds);
-POLICY_TRAJECTORIES, the simulated object poses and robot keypoints of every rollout. The success thresholds are
+POLICY_TRAJECTORIES, the simulated object poses and robot keypoints of every rollout; with policy.video,
+POLICY_VIDEO, the first rollout rendered as MP4. The success thresholds are
 the metrics contract's (score.policy). An unusable task (build_task says why) gets a policy block with no rollout
 and the reason, and no trajectories.
 """
@@ -26,6 +27,7 @@ from egoaero.pipeline.stage import Stage, StageContext
 from egoaero.policy.config import PolicyConfig
 from egoaero.policy.policies import make_policy
 from egoaero.robot.evaluate import run_rollout
+from egoaero.robot.video import rendering_env, write_mp4
 
 
 def _evaluate(ctx: StageContext) -> dict[str, Any]:
@@ -46,12 +48,21 @@ def _evaluate(ctx: StageContext) -> dict[str, Any]:
     from egoaero.robot.env import make_env  # mani-skill: imported only where a simulation runs
 
     t0 = time.perf_counter()
-    env = make_env(task_dir, robot.env, stage=policy.stage, early_termination=False, reward_mode="none",
-                   obs_mode="state")
+
+    def make(**render: Any):
+        return make_env(task_dir, robot.env, stage=policy.stage, early_termination=False, reward_mode="none",
+                        obs_mode="state", **render)
+
+    # With policy.video the env renders (visual meshes added; the physics is the same) and the first rollout is
+    # recorded; a machine without a render device is refused here, before any rollout.
+    env = make() if cfg.video == "none" else rendering_env(make, cfg.video)
     try:
         rollouts = []
         for i in range(cfg.seeds):
-            rollouts.append(run_rollout(env, policy, cfg.seed + i))
+            video: list[np.ndarray] | None = [] if cfg.video != "none" and i == 0 else None
+            rollouts.append(run_rollout(env, policy, cfg.seed + i, video))
+            if video:
+                write_mp4(video, ctx.output(outputs.POLICY_VIDEO), env.unwrapped.task.fps)
             print(f"evaluate: rollout {i + 1}/{cfg.seeds}", flush=True)
     finally:
         env.close()

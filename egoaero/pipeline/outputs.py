@@ -107,5 +107,7 @@ POLICY_METRICS = "evaluate/policy_metrics.json"
 # trajectories (npz: seeds (R,), object_poses (R,S,4,4), keypoints (R,S,K,3) table frame, frames (R,S))
 POLICY_ROLLOUTS = "evaluate/rollouts.json"
 POLICY_TRAJECTORIES = "evaluate/trajectories.npz"
+# evaluate with policy.video: the first rollout rendered (MP4, the task's frame rate)
+POLICY_VIDEO = "evaluate/rollout.mp4"
 # score: the metrics contract JSON
 METRICS = "metrics.json"

@@ -65,6 +65,9 @@ class PPOConfig:
                              f"({self.num_envs * self.rollout_steps})")
 
 
+VIDEO_BACKENDS = ("none", "cpu", "gpu")  # SAPIEN render backends for policy.video ("none": no video)
+
+
 @dataclass(frozen=True)
 class PolicyConfig:
     """The `policy` section: which policy evaluate rolls out, over how many seeds, and how it is trained."""
@@ -75,8 +78,11 @@ class PolicyConfig:
     tracking: LearningStage = field(default_factory=LearningStage)
     residual: LearningStage = field(default_factory=_residual_default)
     ppo: PPOConfig = field(default_factory=PPOConfig)
+    video: str = "none"           # none | cpu | gpu: evaluate records its first rollout with this render backend
 
     def __post_init__(self) -> None:
+        if self.video not in VIDEO_BACKENDS:
+            raise ValueError(f"policy.video must be one of {', '.join(VIDEO_BACKENDS)}, got '{self.video}'")
         if self.kind not in POLICY_KINDS:
             raise ValueError(f"policy.kind must be one of {', '.join(POLICY_KINDS)}, got '{self.kind}'")
         if self.seeds < 1:

@@ -149,8 +149,9 @@ class EgoAeroTrackEnv(BaseEnv):
         head = self.task.header["object"]
         table = self.scene.create_actor_builder()
         table.add_box_collision(sapien.Pose([0, 0, -0.025]), half_size=[0.6, 0.6, 0.025])
-        if self.scene.can_render():
-            table.add_box_visual(sapien.Pose([0, 0, -0.025]), half_size=[0.6, 0.6, 0.025])
+        if self.scene.can_render():  # colours only with a renderer: a render material needs one
+            table.add_box_visual(sapien.Pose([0, 0, -0.025]), half_size=[0.6, 0.6, 0.025],
+                                 material=sapien.render.RenderMaterial(base_color=[0.55, 0.45, 0.35, 1.0]))
         table.initial_pose = sapien.Pose()
         self.table = table.build_static(name="table")
         material = sapien.physx.PhysxMaterial(float(head["static_friction"]), float(head["dynamic_friction"]),
@@ -160,7 +161,8 @@ class EgoAeroTrackEnv(BaseEnv):
         for rel in head["collision"]:
             builder.add_convex_collision_from_file(str(self.task.path(rel)), material=material, density=density)
         if self.scene.can_render():
-            builder.add_visual_from_file(str(self.task.path(head["visual"])))
+            builder.add_visual_from_file(str(self.task.path(head["visual"])),
+                                         material=sapien.render.RenderMaterial(base_color=[0.9, 0.45, 0.1, 1.0]))
         self.ref = TaskReference(self.task, self.device)
         # The per-step arithmetic's arrays (egoaero.robot.terms): numpy for the single CPU env, torch on the GPU.
         self._ref = self.ref.torch if self.gpu_sim_enabled else self.ref.numpy

@@ -15,6 +15,7 @@ import numpy as np
 
 from egoaero.metrics.policy import RolloutErrors, rollout_errors
 from egoaero.policy.policies import Policy
+from egoaero.robot.video import frame_rgb
 
 
 @dataclass(frozen=True)
@@ -34,8 +35,9 @@ class Rollout:
     frames: np.ndarray
 
 
-def run_rollout(env, policy: Policy, seed: int) -> Rollout:
-    """Reset with `seed`, step the policy through the reference, score the trajectory against the reference."""
+def run_rollout(env, policy: Policy, seed: int, video: list[np.ndarray] | None = None) -> Rollout:
+    """Reset with `seed`, step the policy through the reference, score the trajectory against the reference.
+    With `video` (an env made to render, egoaero.robot.video.rendering_env) each state's picture is appended to it."""
     u = env.unwrapped
     obs, info = env.reset(seed=seed)
     poses, kps, frames = [], [], []
@@ -45,6 +47,8 @@ def run_rollout(env, policy: Policy, seed: int) -> Rollout:
         poses.append(ev["object_matrix"][0].cpu().numpy())
         kps.append(ev["keypoints"][0].cpu().numpy())
         frames.append(int(ev["frame"][0]))
+        if video is not None:
+            video.append(frame_rgb(env.render()))
 
     record(info)
     t0 = time.perf_counter()
