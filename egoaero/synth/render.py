@@ -57,6 +57,12 @@ class Renderer:
         self.scene.set_ambient_light([ambient] * 3)
         self.scene.add_directional_light([0.3, 0.4, -1.0], [0.9, 0.9, 0.85], shadow=False)
         self.scene.add_directional_light([-0.5, -0.2, -0.6], [0.35, 0.35, 0.4], shadow=False)
+        # The pictures read below (Position, Segmentation) are the "default" shader's, in float32. Set here, not
+        # assumed: the shader and picture formats are process-global, and a ManiSkill env that renders (evaluate
+        # with policy.video) switches them to its "minimal" pack, which has no "Position".
+        sapien.render.set_camera_shader_dir("default")
+        for picture in ("Color", "ColorRaw", "PositionSegmentation"):
+            sapien.render.set_picture_format(picture, "r32g32b32a32sfloat")
         self.camera = self.scene.add_camera("head", width, height, 1.0, 0.05, 10.0)
         self.camera.set_focal_lengths(float(K[0, 0]), float(K[1, 1]))
         self.camera.set_principal_point(float(K[0, 2]), float(K[1, 2]))

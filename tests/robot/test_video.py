@@ -1,9 +1,11 @@
 """Rollout videos (policy.video): the MP4 writer, the one-line refusal without a render device, and a rendered
-rollout on the hand-made task that scores exactly as the unrendered one."""
+rollout on the hand-made task that scores exactly as the unrendered one, and the synthetic renderer still working after
+it in the same process."""
 
 import cv2
 import numpy as np
 import pytest
+import trimesh
 from conftest import T, write_still_task
 
 from egoaero.config import ConfigError
@@ -72,3 +74,16 @@ def test_a_rendered_rollout_records_every_state_and_scores_as_the_unrendered_one
     assert video[0].std() > 5  # a picture, not a blank frame
     assert rendered.errors == plain.errors
     np.testing.assert_array_equal(rendered.object_poses, plain.object_poses)
+
+    # ManiSkill switched SAPIEN's process-global camera shader to its "minimal" pack: the synthetic renderer, made
+    # after it, must still get depth and segmentation.
+    from egoaero.synth.render import Renderer
+
+    K = np.array([[200.0, 0.0, 80.0], [0.0, 200.0, 60.0], [0.0, 0.0, 1.0]])
+    renderer = Renderer(160, 120, K, 0.5)
+    renderer.add_mesh("box", trimesh.creation.box(extents=(0.1, 0.1, 0.1)), (0.8, 0.2, 0.2))
+    renderer.set_pose("box", np.eye(4))
+    camera = np.eye(4)
+    camera[2, 3] = -0.5  # 0.5 m in front of the box, looking along +z (OpenCV axes)
+    frame = renderer.render(camera)
+    assert frame.depth.max() == pytest.approx(0.45, abs=0.01) and (frame.segmentation > 0).any()
