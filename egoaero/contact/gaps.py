@@ -122,16 +122,18 @@ def batched_signed_distances(points: np.ndarray, object_poses: np.ndarray, surfa
     if F == 0 or M == 0:
         return (np.zeros((F, M)), np.zeros((F, M, 3))) + ((np.zeros((F, M, 3)),) if nearest else ())
     R, q = object_poses[:, :3, :3], object_poses[:, :3, 3]
-    # Object frame: R^T (x - q), per frame.
-    local = np.einsum("fji,fmj->fmi", R, np.asarray(points, float) - q[:, None])
+    # Object frame: R^T (x - q), per frame; as row vectors (x - q) R. Batched matmul: einsum does not use BLAS here
+    # and cost a third of a contact optimization.
+    local = (np.asarray(points, float) - q[:, None]) @ R
     dist, index = surface.tree.query(local.reshape(-1, 3), distance_upper_bound=max_distance, workers=workers)
     found = np.isfinite(dist)
     index = np.where(found, index, 0)
     n_local = surface.normals[index] * found[:, None]
     s = np.einsum("ij,ij->i", local.reshape(-1, 3) - surface.points[index], n_local)
     s = np.where(found, s, np.inf).reshape(F, M)
-    normal = np.einsum("fij,fmj->fmi", R, n_local.reshape(F, M, 3))
+    Rt = R.transpose(0, 2, 1)
+    normal = n_local.reshape(F, M, 3) @ Rt
     if not nearest:
         return s, normal
-    pi = np.einsum("fij,fmj->fmi", R, surface.points[index].reshape(F, M, 3)) + q[:, None]
+    pi = surface.points[index].reshape(F, M, 3) @ Rt + q[:, None]
     return s, normal, pi
