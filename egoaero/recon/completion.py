@@ -30,6 +30,13 @@ class VirtualSurface:
     def __len__(self) -> int:
         return len(self.points)
 
+    def subsample(self, max_points: int, rng: np.random.Generator) -> VirtualSurface:
+        """At most `max_points` of the points, a random subsample kept in their order (self when there are fewer)."""
+        if len(self) <= max_points:
+            return self
+        keep = np.sort(rng.choice(len(self), max_points, replace=False))
+        return VirtualSurface(self.points[keep], self.normals[keep])
+
 
 def local_pca(surface: np.ndarray, neighbours: int) -> tuple[np.ndarray, np.ndarray]:
     """The PCA of each of the (N,3) points' `neighbours` nearest points: (N,3) unit normals (unoriented) and (N,)
@@ -63,10 +70,7 @@ def not_seen_past(copies: VirtualSurface, margin: float, seen_past: SeenPast, rn
     carved = seen_past(copies.points - margin * copies.normals)
     if carved.mean() > max_carved:
         return None
-    keep = np.flatnonzero(~carved)
-    if len(keep) > max_points:
-        keep = np.sort(rng.choice(keep, max_points, replace=False))
-    return VirtualSurface(copies.points[keep], copies.normals[keep])
+    return VirtualSurface(copies.points[~carved], copies.normals[~carved]).subsample(max_points, rng)
 
 
 def convex_bounds(points: np.ndarray, support: Sequence[Plane], margin: float, max_points: int,

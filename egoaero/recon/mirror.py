@@ -232,10 +232,7 @@ def mirror_prior(surface: np.ndarray, normals: np.ndarray, axes: np.ndarray, see
     planes, support = _select(_candidates(scorer, axes, cfg, rng), scorer, table, tree, rng, cfg)
     if not planes:
         return None
-    on = VirtualSurface(surface, normals)
-    if len(surface) > cfg.max_points:
-        keep = np.sort(rng.choice(len(surface), cfg.max_points, replace=False))
-        on = VirtualSurface(surface[keep], normals[keep])
+    on = VirtualSurface(surface, normals).subsample(cfg.max_points, rng)
     # The planes passed on the smooth sample; the whole surface's images keep what no view saw past (a ragged
     # mask edge mirrored lands in the free space beside the object: it is dropped, the plane is not).
     completion = _completion(on, planes, tree, cfg.carve_margin_mm * 1e-3, seen_past, rng, cfg, max_carved=1.0)

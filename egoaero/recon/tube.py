@@ -213,9 +213,6 @@ def tube_prior(surface: np.ndarray, normals: np.ndarray, seen_past: SeenPast, cf
     share = float(ok.sum() / len(seeds))
     if share < cfg.min_share:
         return None
-    completion = VirtualSurface(points, outward)
-    if len(completion) > cfg.max_points:
-        keep = np.sort(rng.choice(len(completion), cfg.max_points, replace=False))
-        completion = VirtualSurface(completion.points[keep], completion.normals[keep])
+    completion = VirtualSurface(points, outward).subsample(cfg.max_points, rng)
     directions = np.array([sec.direction for sec in sections])
     return Tube(centres[ok], directions[ok], radii[ok], share, completion)
