@@ -308,7 +308,7 @@ class EgoAeroTrackEnv(BaseEnv):
     @property
     def frame(self) -> torch.Tensor:
         """(N,) the reference frame the current state is compared with."""
-        return torch.clamp(self._start + self.elapsed_steps.long(), 0, self.ref.T - 1)
+        return _torch(clip(self._episode_index(), 0, self.ref.T - 1))
 
     def _episode_index(self) -> Any:
         """(N,) int frames since the reference's start: the episode's start frame plus the steps taken (unclamped)."""
@@ -413,6 +413,7 @@ class EgoAeroTrackEnv(BaseEnv):
             # and for fingers that go through it, and measures what its observation and reward need.
             m.keypoint_distance = self.keypoint_distances(m.keypoints, m.object_matrix)
             m.fingertip_force = self.contact_forces()
+            m.object_velocity = self._object_velocity()
             penetration = non_contact_penetration(self._ref, m, self._keypoint_finger)
             fail = fail | ((pos_err > self.cfg.max_object_position_error)
                            | (rot_err > np.deg2rad(self.cfg.max_object_rotation_error_deg))
@@ -429,7 +430,7 @@ class EgoAeroTrackEnv(BaseEnv):
     def _get_obs_extra(self, info: dict):
         state = None
         if self.stage == "residual":
-            state = {"object_velocity": self._object_velocity(), "shape_code": self._shape_code}
+            state = {"object_velocity": self._measured.object_velocity, "shape_code": self._shape_code}
         obs = observation_extra(self._ref, self._measured, self._ahead, state, _NEAR)
         return {k: _torch(v) for k, v in obs.items()}
 
@@ -440,7 +441,7 @@ class EgoAeroTrackEnv(BaseEnv):
         a = self._as_arithmetic(action)
         last = self._last_action if self._last_action is not None else a
         residual = None if self._residual is None else self._as_arithmetic(self._residual)
-        obj_v = self._object_velocity()[:, :3] if self.stage == "residual" else None
+        obj_v = self._measured.object_velocity[:, :3] if self.stage == "residual" else None
         terms = reward_terms(self.cfg.rewards, self._ref, self._measured, a, last, self._palm_velocity(),
                              self._joint_power(), obj_v, residual)
         self._last_action = a.copy() if isinstance(a, np.ndarray) else a.clone()

@@ -97,7 +97,8 @@ class Reference:
 class Measured:
     """One step's state, all numpy or all torch: frame (N,) int reference frame; object_matrix (N,4,4);
     keypoints (N,K,3); palm_position (N,3), palm_rotation (N,3,3) the robot's palm frame; in stage II also
-    keypoint_distance (N,K) signed distances to the object surface (+inf far away) and fingertip_force (N,5), N."""
+    keypoint_distance (N,K) signed distances to the object surface (+inf far away), fingertip_force (N,5), N, and
+    object_velocity (N,6), linear (m/s) then angular (rad/s)."""
 
     frame: Array
     object_matrix: Array
@@ -106,6 +107,7 @@ class Measured:
     palm_rotation: Array
     keypoint_distance: Array | None = None
     fingertip_force: Array | None = None
+    object_velocity: Array | None = None
 
 
 def tracking_errors(ref: Reference, m: Measured) -> tuple[Array, Array, Array]:
