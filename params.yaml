@@ -423,6 +423,7 @@ contact:
   max_finger_offset: 0.015
   finger_iterations: 6
   smoothing_window: 9
+  finger_smoothing_window: 1
   taper_frames: 6
   penetration_epsilon: 0.002
   max_pushback: 0.008

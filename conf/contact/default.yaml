@@ -19,7 +19,9 @@ max_rotation_deg: 0.0       # whole-hand rotation bound (paper: 0 deg, disabled;
 max_finger_offset: 0.015    # local finger displacement bound (paper: 15 mm)
 finger_iterations: 6        # the offsets are re-solved on the moved fingers: near an edge or a curved rim the
                             # nearest surface point changes as a pad moves, so one linear step falls short
-smoothing_window: 9         # frames, triangular kernel (paper: 9), for translation and finger offsets
+smoothing_window: 9         # frames, triangular kernel (paper: 9), for the whole-hand translation
+finger_smoothing_window: 1  # the same for the local finger offsets; 1: per frame, only tapered (the paper
+                            # smooths the translation only: articulation error changes from frame to frame)
 taper_frames: 6             # frames of boundary transition at each end of an active segment (paper: 6)
 penetration_epsilon: 0.002  # light penetration allowed; points deeper than this are pushed back
 max_pushback: 0.008         # r_max, penetration push-back bound (paper: 8 mm)

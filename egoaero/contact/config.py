@@ -51,6 +51,8 @@ class ContactConfig:
     max_finger_offset: float = 0.015      # the local finger displacement bound (|alpha_i delta| <= this)
     finger_iterations: int = 6            # re-measure and re-solve the finger offsets this many times
     smoothing_window: int = 9             # triangular kernel length over an active segment (odd)
+    finger_smoothing_window: int = 1      # the same for the local finger offsets; 1: per frame (the paper smooths
+                                          # the translation only: articulation error changes frame to frame)
     taper_frames: int = 6                 # boundary transition at each end of an active segment
     penetration_epsilon: float = 0.002    # epsilon: light penetration allowed; deeper points are pushed back
     max_pushback: float = 0.008           # r_max, the penetration push-back bound
@@ -84,7 +86,8 @@ class ContactConfig:
             # The paper disables whole-hand rotation by default; only translation is implemented.
             raise ValueError(f"max_rotation_deg must be 0 (whole-hand rotation is not implemented; the paper "
                              f"disables it), got {self.max_rotation_deg}")
-        if self.smoothing_window < 1 or self.smoothing_window % 2 == 0:
-            raise ValueError(f"smoothing_window must be an odd number >= 1, got {self.smoothing_window}")
+        for name in ("smoothing_window", "finger_smoothing_window"):
+            if getattr(self, name) < 1 or getattr(self, name) % 2 == 0:
+                raise ValueError(f"contact.{name} must be an odd number >= 1, got {getattr(self, name)}")
         if self.taper_frames < 0:
             raise ValueError(f"taper_frames must be >= 0, got {self.taper_frames}")

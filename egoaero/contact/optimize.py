@@ -5,8 +5,9 @@ articulation are never touched; only the hand vertices V_t and joints J_t (table
 
     v_i' = v_i + Delta~_t + alpha_i^f delta~_t^f + r_t
 
-with Delta~_t the smoothed, tapered whole-hand translation (|.| <= Delta_max), delta~_t^f the smoothed local offset
-of the thumb and the frame's opposing finger (|alpha delta| <= the finger bound; alpha the finger-chain weight, 0 on
+with Delta~_t the smoothed, tapered whole-hand translation (|.| <= Delta_max), delta~_t^f the tapered local offset
+(per frame, as the paper has it; cfg.finger_smoothing_window > 1 also smooths it) of the thumb and the frame's
+opposing finger (|alpha delta| <= the finger bound; alpha the finger-chain weight, 0 on
 the palm and at the finger base) and r_t the penetration push-back (|.| <= r_max). Rotation is disabled (the
 paper's 0 deg default). Frames outside the active window W are returned bit for bit.
 
@@ -274,7 +275,7 @@ def optimize_contacts(hand_vertices: np.ndarray, hand_joints: np.ndarray, hand_v
         present = np.zeros((T, 5), bool)
         present[act, THUMB] = True
         present[act, opp] = True
-        offsets = smooth_on_segments(raw_offsets, active, cfg.smoothing_window, taper, present)
+        offsets = smooth_on_segments(raw_offsets, active, cfg.finger_smoothing_window, taper, present)
         local = offsets[act]
         v2 = v1 + v_alpha[None, :, None] * local[:, vf]
         # The whole-hand push first, from the points local offsets cannot move (palm, finger bases); then each

@@ -43,6 +43,26 @@ def test_floating_hand_is_pulled_to_contact_within_bounds():
     np.testing.assert_allclose(r["wrist_after"] - r["wrist_before"], whole, atol=1e-12)
 
 
+def test_finger_offsets_follow_per_frame_articulation_error():
+    # The paper smooths the whole-hand translation only: a hand estimator's articulation error changes from frame
+    # to frame, and so must the local offsets that put the thumb back on the surface.
+    verts, joints = _scene.hovering_hand(T, 0.004)
+    reg = _scene.regions()
+    lift = np.where(np.arange(T) % 2 == 1, 0.006, 0.0)  # the thumb 6 mm higher on every other frame
+    verts = verts + (reg.chain_weight * (reg.finger == 0))[None, :, None] * np.array([0, 0, 1.0]) * lift[:, None, None]
+    joints = joints + (joint_chain_weights(joints) * (joint_fingers() == 0))[..., None] * np.array([0, 0, 1.0]) \
+        * lift[:, None, None]
+    valid = np.ones(T, bool)
+    rows = None
+    for window, expect in ((9, False), (1, True)):
+        res = optimize_contacts(verts.astype(np.float32), joints, valid, _scene.object_poses(T), valid,
+                                _scene.regions(), _scene.surface(), replace(CFG, finger_smoothing_window=window))
+        r = res.report
+        rows = np.flatnonzero(r["grasp"]) if rows is None else rows
+        # the thumb starts 4-10.5 mm off; this block's thumb pulp settles within about 2 mm of it
+        assert ((np.abs(r["gaps_after"][rows, 0]) < 0.0025).all()) == expect, window
+
+
 def test_whole_hand_translation_is_clipped_to_34_mm():
     cfg = replace(CFG, max_finger_offset=0.001, region_weights=(0.0, 1.0, 0.0))
     verts, joints, poses, res = _run(0.06, cfg)
@@ -147,7 +167,7 @@ def test_no_valid_frames():
     assert np.array_equal(res.hand_vertices, verts)
 
 
-@pytest.mark.parametrize("key,value", [("max_rotation_deg", 5.0), ("smoothing_window", 8),
+@pytest.mark.parametrize("key,value", [("max_rotation_deg", 5.0), ("smoothing_window", 8), ("finger_smoothing_window", 4),
                                        ("max_translation", -0.01), ("region_weights", [1.0, 1.0])])
 def test_bad_config_is_one_error_naming_the_key(key, value):
     import yaml
