@@ -63,12 +63,15 @@ def global_rollback(verts: np.ndarray, poses: np.ndarray, surface: SurfaceSample
         verts: (F,V,3) hand vertices, table frame, metres. poses: (F,4,4) object-to-table.
     """
     r = np.zeros((len(verts), 3))
+    rows = np.arange(len(verts))  # re-measured are only the frames the last round pushed: the others stay put
     for _ in range(cfg.rollback_iterations):
-        s, n = batched_signed_distances(verts + r[:, None], poses, surface, cfg.pushback_radius)
+        s, n = batched_signed_distances(verts[rows] + r[rows, None], poses[rows], surface, cfg.pushback_radius)
         step = penetration_pushback(s, n, cfg)
-        if not step.any():
+        pushed = step.any(axis=1)
+        if not pushed.any():
             break
-        r = clip_norm(r + step, cfg.max_pushback)
+        rows, step = rows[pushed], step[pushed]
+        r[rows] = clip_norm(r[rows] + step, cfg.max_pushback)
     return r
 
 
@@ -93,18 +96,21 @@ def finger_rollback(verts: np.ndarray, poses: np.ndarray, surface: SurfaceSample
     if not len(idx) or F == 0:
         return out
     vf, va = finger[idx], alpha[idx]
+    rows = np.arange(F)  # re-measured are only the frames with a penetrating finger in the last round
     for _ in range(cfg.finger_rollback_iterations):
-        moved = verts[:, idx] + va[None, :, None] * out[:, vf]
-        s, n = batched_signed_distances(moved, poses, surface, cfg.pushback_radius)
+        moved = verts[rows][:, idx] + va[None, :, None] * out[rows][:, vf]
+        s, n = batched_signed_distances(moved, poses[rows], surface, cfg.pushback_radius)
         depth = _depths(s, cfg.penetration_epsilon)
-        if not depth.any():
+        hit = depth.any(axis=1)
+        if not hit.any():
             break
-        step = np.zeros_like(out)
+        rows, depth, n = rows[hit], depth[hit], n[hit]
+        step = np.zeros((len(rows), N_FINGERS, 3))
         for f in range(N_FINGERS):
             cols = np.flatnonzero(vf == f)
             a = va[cols] * (depth[:, cols] > 0)  # alpha_i on the penetrating vertices, 0 elsewhere
             push = ((a * depth[:, cols])[..., None] * n[:, cols]).sum(axis=1)
             norm = (a ** 2).sum(axis=1)
-            step[:, f] = np.divide(push, norm[:, None], out=np.zeros((F, 3)), where=norm[:, None] > 0)
-        out = clip_norm(base + out + step, cfg.max_finger_offset) - base
+            step[:, f] = np.divide(push, norm[:, None], out=np.zeros((len(rows), 3)), where=norm[:, None] > 0)
+        out[rows] = clip_norm(base[rows] + out[rows] + step, cfg.max_finger_offset) - base[rows]
     return out
