@@ -33,7 +33,7 @@ def main() -> None:
             block = json.loads((work / "evaluate" / "policy_metrics.json").read_text())
             record = json.loads((work / "evaluate" / "stage.json").read_text())
             rows.append({"run": run.name, "seconds": round(seconds, 2), "peak_rss_mb": round(rss, 1), **block,
-                         "control_steps_per_s": record["control_steps_per_s"]})
+                         "control_steps_per_s": record["control_steps_per_s"], "diverged": record.get("diverged")})
     out = {"bench": "evaluate", "demos": len(rows), "seconds_total": round(time.perf_counter() - t0, 2),
            "peak_rss_mb": round(peak, 1), "overrides": args.override, "rows": rows}
     print(json.dumps(out, indent=1))

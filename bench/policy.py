@@ -20,7 +20,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import add_run_arguments, scratch_task, stage_child  # noqa: E402
+from common import add_run_arguments, mean, scratch_task, stage_child  # noqa: E402
 
 ERRORS = ("E_r", "E_t", "E_j", "E_ft")
 
@@ -54,7 +54,9 @@ def main() -> None:
                 peak = max(peak, rss)
                 block = json.loads((work / "evaluate" / "policy_metrics.json").read_text())
                 rollouts = json.loads((work / "evaluate" / "rollouts.json").read_text())["rollouts"]
-                means = {f"{k}_all": round(sum(r[k] for r in rollouts) / len(rollouts), 3) for k in ERRORS}
+                # over the rollouts whose simulation did not diverge (their errors are null), and how many did
+                means = {f"{k}_all": mean(rollouts, k) for k in ERRORS}
+                means["diverged"] = sum(bool(r.get("diverged")) for r in rollouts)
                 row[kind] = {**{k: block[k] for k in ("SR", *ERRORS, "n_rollouts")}, **means,
                              "seconds": round(seconds, 1)}
             rows.append(row)

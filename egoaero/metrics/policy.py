@@ -36,12 +36,23 @@ class SuccessThresholds:
 
 @dataclass(frozen=True)
 class RolloutErrors:
-    """Errors of one rollout: E_r (degrees), E_t, E_j, E_ft (centimetres)."""
+    """Errors of one rollout: E_r (degrees), E_t, E_j, E_ft (centimetres); NaN where the simulated state became
+    non-finite (the simulation diverged), which never counts as a success."""
 
     E_r: float
     E_t: float
     E_j: float
     E_ft: float
+
+    @property
+    def diverged(self) -> bool:
+        """Is any error non-finite (the simulated state blew up in some frame)?"""
+        return not all(np.isfinite([self.E_r, self.E_t, self.E_j, self.E_ft]))
+
+    def finite_dict(self) -> dict[str, float | None]:
+        """The four errors by name, None for a non-finite one (JSON has no NaN)."""
+        return {k: (float(v) if np.isfinite(v) else None)
+                for k, v in (("E_r", self.E_r), ("E_t", self.E_t), ("E_j", self.E_j), ("E_ft", self.E_ft))}
 
 
 def _mean_distance_cm(a: np.ndarray, b: np.ndarray) -> float:

@@ -2,7 +2,7 @@
 
 Input: build_task/ (the task directory). Outputs (egoaero.pipeline.outputs): POLICY_METRICS, the metrics
 contract's policy block (E_r, E_t, E_j, E_ft over successful rollouts, SR over all, with the policy kind and the
-thresholds); POLICY_ROLLOUTS, one record per rollout (seed, errors, success, steps, seconds);
+thresholds); POLICY_ROLLOUTS, one record per rollout (egoaero.robot.evaluate.Rollout.record);
 POLICY_TRAJECTORIES, the simulated object poses and robot keypoints of every rollout; with policy.video,
 POLICY_VIDEO, the first rollout rendered as MP4. The success thresholds are
 the metrics contract's (score.policy). An unusable task (build_task says why) gets a policy block with no rollout
@@ -19,7 +19,7 @@ import numpy as np
 
 from egoaero.config import build_section
 from egoaero.io import atomic_save_npz, atomic_write_json
-from egoaero.metrics.policy import SuccessThresholds, is_success, policy_metrics
+from egoaero.metrics.policy import SuccessThresholds, policy_metrics
 from egoaero.pipeline import outputs
 from egoaero.pipeline.build_task import task_directory
 from egoaero.pipeline.retarget import robot_config
@@ -69,8 +69,10 @@ def _evaluate(ctx: StageContext) -> dict[str, Any]:
     block = policy_metrics([r.errors for r in rollouts], thresholds=thresholds)
     block.update(kind=cfg.kind, thresholds=asdict(thresholds))
     atomic_write_json(ctx.output(outputs.POLICY_METRICS), block)
-    records = [{"seed": r.seed, **asdict(r.errors), "success": is_success(r.errors, thresholds), "steps": r.steps,
-                "seconds": round(r.seconds, 3)} for r in rollouts]
+    records = [r.record(thresholds) for r in rollouts]
+    diverged = sum(r.errors.diverged for r in rollouts)
+    if diverged:
+        print(f"evaluate: {diverged} of {len(rollouts)} rollouts diverged (non-finite simulated state): failures")
     atomic_write_json(ctx.output(outputs.POLICY_ROLLOUTS), {"kind": cfg.kind, "rollouts": records})
     atomic_save_npz(ctx.output(outputs.POLICY_TRAJECTORIES),
                     seeds=np.array([r.seed for r in rollouts]),
@@ -79,7 +81,8 @@ def _evaluate(ctx: StageContext) -> dict[str, Any]:
                     frames=np.stack([r.frames for r in rollouts]))
     steps = sum(r.steps for r in rollouts)
     sim = sum(r.seconds for r in rollouts)
-    return {"rollouts": len(rollouts), "kind": cfg.kind, "SR": block["SR"], "control_steps": steps,
+    return {"rollouts": len(rollouts), "kind": cfg.kind, "SR": block["SR"], "diverged": diverged,
+            "control_steps": steps,
             "control_steps_per_s": round(steps / max(sim, 1e-9), 1),
             "wall_seconds": round(time.perf_counter() - t0, 3)}
 

@@ -13,7 +13,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from egoaero.metrics.policy import RolloutErrors, rollout_errors
+from egoaero.metrics.policy import (
+    RolloutErrors,
+    SuccessThresholds,
+    is_success,
+    rollout_errors,
+)
 from egoaero.policy.policies import Policy
 from egoaero.robot.video import frame_rgb
 
@@ -33,6 +38,14 @@ class Rollout:
     object_poses: np.ndarray
     keypoints: np.ndarray
     frames: np.ndarray
+
+    def record(self, thresholds: SuccessThresholds) -> dict:
+        """The rollout's JSON record: seed, the four errors (null where the simulation diverged: PhysX can blow
+        up in a deep interpenetration, and such a rollout is a failure like any other), diverged, success, steps,
+        seconds."""
+        return {"seed": self.seed, **self.errors.finite_dict(), "diverged": self.errors.diverged,
+                "success": is_success(self.errors, thresholds), "steps": self.steps,
+                "seconds": round(self.seconds, 3)}
 
 
 def run_rollout(env, policy: Policy, seed: int, video: list[np.ndarray] | None = None) -> Rollout:

@@ -58,6 +58,26 @@ def test_success_is_strict_and_needs_all_four():
     assert not is_success(RolloutErrors(1.0, 1.0, 1.0, 6.0), TAU)
 
 
+def test_a_diverged_rollout_fails_and_its_record_is_json(tmp_path):
+    # A simulation that blew up mid-rollout: non-finite keypoints from some frame on give NaN errors.
+    from egoaero.io import atomic_write_json
+    from egoaero.robot.evaluate import Rollout
+
+    obj, joints, tips = _reference()
+    jr = joints.copy()
+    jr[20:] = np.nan
+    e = rollout_errors(obj, obj, jr, joints, tips, tips)
+    assert e.diverged and not np.isfinite(e.E_j) and not is_success(e, TAU)
+    assert not RolloutErrors(1.0, 1.0, 1.0, 1.0).diverged
+    rollout = Rollout(seed=3, errors=e, steps=29, seconds=0.1, object_poses=obj, keypoints=jr, frames=np.arange(30))
+    record = rollout.record(TAU)
+    assert record["diverged"] and record["E_j"] is None and record["E_r"] == pytest.approx(0.0, abs=1e-6)
+    assert record["success"] is False
+    atomic_write_json(tmp_path / "rollouts.json", {"rollouts": [record]})  # JSON has no NaN: must not raise
+    m = policy_metrics([e, RolloutErrors(1.0, 1.0, 1.0, 1.0)], thresholds=TAU)
+    assert m["n_success"] == 1 and m["E_j"] == pytest.approx(1.0)
+
+
 def test_policy_aggregates_over_successful_rollouts():
     rollouts = [
         RolloutErrors(10.0, 1.0, 2.0, 1.0),  # success
