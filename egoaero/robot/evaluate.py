@@ -49,10 +49,13 @@ class Rollout:
 
 
 def run_rollout(env, policy: Policy, seed: int, video: list[np.ndarray] | None = None) -> Rollout:
-    """Reset with `seed`, step the policy through the reference, score the trajectory against the reference.
+    """Reset with `seed` (the scene rebuilt: the rollout depends on its seed alone), step the policy through the
+    reference, score the trajectory against the reference.
     With `video` (an env made to render, egoaero.robot.video.rendering_env) each state's picture is appended to it."""
     u = env.unwrapped
-    obs, info = env.reset(seed=seed)
+    # A fresh scene per rollout: physx_cpu keeps state across plain resets (demo_box: seed 3's replay diverged
+    # after seeds 0-2 in the same scene, not alone), so a rollout would depend on the ones before it.
+    obs, info = env.reset(seed=seed, options={"reconfigure": True})
     poses, kps, frames = [], [], []
 
     def record(ev: dict) -> None:
