@@ -14,7 +14,7 @@ All positions are in the simulation world frame, metres on input.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
 import numpy as np
 
@@ -47,12 +47,11 @@ class RolloutErrors:
     @property
     def diverged(self) -> bool:
         """Is any error non-finite (the simulated state blew up in some frame)?"""
-        return not all(np.isfinite([self.E_r, self.E_t, self.E_j, self.E_ft]))
+        return not all(np.isfinite(list(asdict(self).values())))
 
     def finite_dict(self) -> dict[str, float | None]:
         """The four errors by name, None for a non-finite one (JSON has no NaN)."""
-        return {k: (float(v) if np.isfinite(v) else None)
-                for k, v in (("E_r", self.E_r), ("E_t", self.E_t), ("E_j", self.E_j), ("E_ft", self.E_ft))}
+        return {k: (float(v) if np.isfinite(v) else None) for k, v in asdict(self).items()}
 
 
 def _mean_distance_cm(a: np.ndarray, b: np.ndarray) -> float:

@@ -118,6 +118,7 @@ class EgoAeroTrackEnv(BaseEnv):
         self.hand_spec = robot_hand(self.task.header["robot"]["hand"])
         self._control_freq = int(round(self.task.fps))
         self._residual = None
+        self.ref: TaskReference | None = None  # the task-derived arrays: made at the first scene load, then kept
         kwargs.setdefault("sim_backend", self.cfg.sim_backend)
         super().__init__(*args, robot_uids=robot_uids or self.hand_spec.agent_uid, **kwargs)
 
@@ -163,9 +164,8 @@ class EgoAeroTrackEnv(BaseEnv):
         if self.scene.can_render():
             builder.add_visual_from_file(str(self.task.path(head["visual"])),
                                          material=sapien.render.RenderMaterial(base_color=[0.9, 0.45, 0.1, 1.0]))
-        self.ref = TaskReference(self.task, self.device)
-        # The per-step arithmetic's arrays (egoaero.robot.terms): numpy for the single CPU env, torch on the GPU.
-        self._ref = self.ref.torch if self.gpu_sim_enabled else self.ref.numpy
+        if self.ref is None:
+            self._load_task()
         builder.initial_pose = sapien.Pose(self.ref.numpy.object_pos[0], self.ref.object_quat[0].cpu().numpy())
         self.obj = builder.build(name="object")
         # A reconstructed object and a retargeted hand can start overlapping (a reset at a grasp frame): PhysX's
@@ -173,14 +173,21 @@ class EgoAeroTrackEnv(BaseEnv):
         bodies = list(self.obj._bodies) + [b for link in self.agent.robot.links for b in link._bodies]
         for body in bodies:
             body.max_depenetration_velocity = self.cfg.max_depenetration_velocity
-        mesh = trimesh.load(self.task.path(head["visual"]), force="mesh")
-        self._surface = SurfaceSamples.from_mesh(mesh, 4000, np.random.default_rng(0))
-        self._shape_code = self._native(self._basis_point_code().astype(np.float32))
         self._map_joints()
-        self._ahead = self._native(np.arange(1, self.cfg.future_frames + 1)[None])
         self._start = torch.zeros(self.num_envs, dtype=torch.long, device=self.device)  # (N,) episode start frames
         self._prev_target: torch.Tensor | None = None  # (N,A) the previous control step's joint targets
         self._feedforward: torch.Tensor | None = None
+
+    def _load_task(self) -> None:
+        """What depends on the task alone, not on the scene: the reference, the object's surface samples and shape
+        code. Made once; a reconfiguration (evaluate rebuilds the scene per rollout) keeps them."""
+        self.ref = TaskReference(self.task, self.device)
+        # The per-step arithmetic's arrays (egoaero.robot.terms): numpy for the single CPU env, torch on the GPU.
+        self._ref = self.ref.torch if self.gpu_sim_enabled else self.ref.numpy
+        mesh = trimesh.load(self.task.path(self.task.header["object"]["visual"]), force="mesh")
+        self._surface = SurfaceSamples.from_mesh(mesh, 4000, np.random.default_rng(0))
+        self._shape_code = self._native(self._basis_point_code().astype(np.float32))
+        self._ahead = self._native(np.arange(1, self.cfg.future_frames + 1)[None])
 
     def _basis_point_code(self) -> np.ndarray:
         """(P,) distances from fixed basis points (a ball around the object's centre, object frame) to its surface."""
