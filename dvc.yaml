@@ -158,6 +158,7 @@ stages:
       cmd: python stages/retarget.py ${item.path} runs/${key}
       deps:
         - runs/${key}/contact_opt
+        - runs/${key}/reconstruct_object
         - stages/retarget.py
         - egoaero/robot
         - egoaero/pipeline/retarget.py

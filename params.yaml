@@ -493,6 +493,14 @@ robot:
     iterations: 25
     smoothing_window: 5
     limit_tolerance: 0.001
+    wrist_position_weight: 0.05
+    wrist_rotation_weight: 0.0005
+    grasp: false
+    contact_weight: 4.0
+    contact_squeeze: 0.006
+    clearance: 0.002
+    clearance_weight: 1.0
+    clearance_points: 48
   object:
     density: 400.0
     static_friction: 1.0

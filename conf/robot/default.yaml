@@ -1,7 +1,7 @@
 # Stage retarget (and later build_task / the simulation task): the robot hand and how the human hand maps onto it.
 hand: auto                  # inspire_right | inspire_left | auto (the demo's hand side); ManiSkill's
                             # floating_inspire_hand_* agent, URDF from mani-skill's assets
-retarget:                   # position retargeting of the finger joints; the wrist comes from the palm frame
+retarget:                   # position retargeting of the finger and root joints; the wrist is anchored at the palm frame
   tip_weight: 1.0           # weight of each fingertip residual (m^2)
   keypoint_weight: 0.5      # weight of each intermediate keypoint (thumb MCP/IP, finger PIPs); tips alone retarget
                             # the Inspire hand poorly (dex-retargeting issue #63)
@@ -10,6 +10,18 @@ retarget:                   # position retargeting of the finger joints; the wri
   iterations: 25            # solver sweeps over all frames at once
   smoothing_window: 5       # frames, the sequence-level pass over the palm pose and the finger joints (odd; 1 = off)
   limit_tolerance: 0.001    # radians: a joint this close to a limit that the fit pushes past marks the finger out of range
+  wrist_position_weight: 0.05    # per m^2: the root's pull toward the palm-aligned pose (4.5 cm costs as much as
+                                 # one fingertip 1 cm off); very large = the wrist fixed on the palm frame
+  wrist_rotation_weight: 0.0005  # per rad^2 (0.45 rad costs as much as one fingertip 1 cm off)
+  grasp: false              # grasp-aware retargeting (egoaero/robot/grasp.py): the fingertips in contact
+                            # (robot.task.contact_tolerance) aim contact_squeeze inside the object with contact_weight,
+                            # the other collision surfaces keep `clearance` outside it. Off: measured on the demos'
+                            # replay, it did not make the hand hold the object (README, Retargeting)
+  contact_weight: 4.0       # fingertip weight multiplier of the fingers in contact
+  contact_squeeze: 0.006    # metres: their targets lie this far inside the object surface, so the drive presses
+  clearance: 0.002          # metres: the hand's other collision surfaces (link convex hulls) stay this far outside
+  clearance_weight: 1.0     # weight of each hull point's clearance residual (0 = off)
+  clearance_points: 48      # points sampled on each link's convex hull
 object:                     # the reconstructed object's simulation body (build_task)
   density: 400.0            # kg/m^3, mass = density x mesh volume (everyday hand-held objects are often hollow)
   static_friction: 1.0

@@ -1,7 +1,9 @@
 """Stage `retarget`: the contact-optimized human hand to the robot hand (egoaero.robot.retarget).
 
 Input: contact_opt/demo.npz + demo.json (the table-frame demo; with contact.enabled=false it is the assembled demo
-unchanged). Outputs (egoaero.pipeline.outputs): RETARGET_REFERENCE, the robot reference trajectory (driven joint
+unchanged), contact_opt/contact_report.npz and the object mesh the demo names: the fingers in contact
+(egoaero.robot.task.finger_contact) get fingertip targets pressed into the object with robot.retarget.grasp
+(egoaero.robot.grasp); a demo without a mesh or object poses is retargeted to the human hand alone. Outputs (egoaero.pipeline.outputs): RETARGET_REFERENCE, the robot reference trajectory (driven joint
 positions in URDF order and their names, the root and finger joints apart, the base-link poses, valid and
 in-range flags); RETARGET_REPORT, robot and human fingertips and keypoints row by row (the metrics contract's
 retarget block); RETARGET_HEADER, the robot hand, its URDF and ManiSkill agent, the hand-to-robot offset and the
@@ -13,20 +15,43 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+import trimesh
 
 from egoaero.config import build_section
+from egoaero.demo.assemble import Demo
+from egoaero.geometry.surface import SurfaceSamples
 from egoaero.io import atomic_save_npz, atomic_write_json
 from egoaero.io.demo import read_demo
 from egoaero.pipeline import outputs
 from egoaero.pipeline.stage import Stage, StageContext
 from egoaero.robot.config import RobotConfig
-from egoaero.robot.hand import robot_hand
+from egoaero.robot.grasp import SURFACE_SAMPLES, GraspTargets, grasp_targets
+from egoaero.robot.hand import FINGERTIP_HUMAN, robot_hand
 from egoaero.robot.retarget import hand_offset, retarget
+from egoaero.robot.task import finger_contact
 
 
 def robot_config(params: dict[str, Any]) -> RobotConfig:
     """The `robot` section of params as a RobotConfig (every key required, types checked)."""
     return build_section(RobotConfig, params, "robot")
+
+
+def _grasp_targets(ctx: StageContext, demo: Demo, cfg: RobotConfig) -> GraspTargets | None:
+    """The pressed fingertip targets of the fingers in contact, or None when robot.retarget.grasp is off or without
+    a mesh, an object pose or a contact report."""
+    if not cfg.retarget.grasp:
+        return None
+    mesh = demo.header.get("object_mesh")
+    report = ctx.run.root / outputs.CONTACT_REPORT
+    if not mesh or not (ctx.run.root / mesh).is_file() or not report.is_file() or not demo.object_valid.any():
+        return None
+    gaps = np.load(report)["gaps_after"]
+    t = cfg.task
+    contact = finger_contact(gaps, demo.hand_valid, t.contact_tolerance, t.contact_bridge, t.min_contact_frames)
+    surface = SurfaceSamples.from_mesh(trimesh.load(ctx.run.root / mesh, force="mesh"), SURFACE_SAMPLES,
+                                       np.random.default_rng(0))
+    return grasp_targets(demo.hand_joints[:, list(FINGERTIP_HUMAN)], contact, demo.object_poses, demo.object_valid,
+                         surface, cfg.retarget.contact_squeeze)
 
 
 def _retarget(ctx: StageContext) -> dict[str, Any]:
@@ -42,7 +67,8 @@ def _retarget(ctx: StageContext) -> dict[str, Any]:
         atomic_write_json(ctx.output(outputs.RETARGET_HEADER), {"robot_hand": spec.name, "usable": False,
                                                                 "reason": why, "source": outputs.CONTACT_DEMO})
         return {"frames": len(demo.hand_joints), "robot_hand": spec.name, "valid_frames": 0, "skipped": why}
-    res = retarget(demo.hand_joints, demo.hand_valid, spec, cfg.retarget)
+    grasp = _grasp_targets(ctx, demo, cfg)
+    res = retarget(demo.hand_joints, demo.hand_valid, spec, cfg.retarget, grasp)
     names = list(res.joint_names)
     root = [names.index(n) for n in spec.root_joints]
     fingers = [names.index(n) for n in spec.finger_joints]
@@ -71,6 +97,7 @@ def _retarget(ctx: StageContext) -> dict[str, Any]:
     }
     atomic_write_json(ctx.output(outputs.RETARGET_HEADER), header)
     return {"frames": len(res.qpos), "robot_hand": spec.name, "valid_frames": int(res.valid.sum()),
+            "pressed_fingertip_frames": 0 if grasp is None else int(grasp.contact.sum()),
             "solve_seconds": round(res.seconds, 4),
             "tip_err_mm_median": round(1000 * float(np.nanmedian(tip)), 3),
             "tip_err_mm_median_in_range": round(1000 * float(np.nanmedian(in_range_tip)), 3)

@@ -19,13 +19,25 @@ class RetargetConfig:
     iterations: int = 25              # Gauss-Newton sweeps over all frames at once
     smoothing_window: int = 5         # frames, triangular kernel of the sequence-level pass (1 = off)
     limit_tolerance: float = 1e-3     # radians: a joint this close to a limit, pushed outward, is "out of range"
+    wrist_position_weight: float = 0.05   # per m^2: the root's pull toward the palm-aligned pose (4.5 cm costs as
+                                          # much as one fingertip 1 cm off)
+    wrist_rotation_weight: float = 0.0005  # per rad^2 (0.45 rad costs as much as one fingertip 1 cm off)
+    grasp: bool = False               # fingertips in contact pressed into the object, the rest of the hand kept out
+    contact_weight: float = 4.0       # fingertip weight multiplier of the fingers in contact (grasp targets)
+    contact_squeeze: float = 0.006    # metres: in-contact fingertip targets lie this far inside the object surface
+    clearance: float = 0.002          # metres: the hand's other collision surfaces stay this far outside the object
+    clearance_weight: float = 1.0     # weight of each hull point's clearance residual (0 = off)
+    clearance_points: int = 48        # points sampled on each link's convex hull
 
     def __post_init__(self) -> None:
-        for name in ("tip_weight", "keypoint_weight", "temporal_weight", "damping"):
+        for name in ("tip_weight", "keypoint_weight", "temporal_weight", "damping", "wrist_position_weight",
+                     "wrist_rotation_weight", "contact_weight", "contact_squeeze", "clearance", "clearance_weight"):
             if getattr(self, name) < 0:
                 raise ValueError(f"robot.retarget.{name} must be >= 0, got {getattr(self, name)}")
         if self.tip_weight <= 0:
             raise ValueError("robot.retarget.tip_weight must be > 0")
+        if self.clearance_points < 1:
+            raise ValueError(f"robot.retarget.clearance_points must be >= 1, got {self.clearance_points}")
         if self.iterations < 1:
             raise ValueError(f"robot.retarget.iterations must be >= 1, got {self.iterations}")
         if self.smoothing_window < 1 or self.smoothing_window % 2 == 0:

@@ -36,6 +36,7 @@ class RobotHandSpec:
         tip_links: fingertip links, thumb..little (FINGERTIP_HUMAN).
         keypoint_links: intermediate keypoint links; keypoint_human: their MANO joints.
         distal_links: the links carrying each fingertip's collision shape, thumb..little (contact forces).
+        proximal_links: the links before them (grasp clearance exempts both on a pressing finger).
         base_link: the palm link whose pose retargeting places (the hand-to-robot base offset's target).
     """
 
@@ -51,6 +52,7 @@ class RobotHandSpec:
     keypoint_human: tuple[int, ...]
     base_link: str
     distal_links: tuple[str, ...] = ()
+    proximal_links: tuple[str, ...] = ()  # the link before each distal link, thumb..little
 
     finger_of_joint: tuple[int, ...] = ()  # the finger (0..4 thumb..little) each finger joint moves
 
@@ -91,6 +93,7 @@ def _inspire(side: str) -> RobotHandSpec:
         base_link=f"{p}hand_base_link",
         finger_of_joint=(0, 0, 1, 2, 3, 4),
         distal_links=(f"{p}thumb_distal",) + tuple(f"{p}{f}_middle" for f in ("index", "middle", "ring", "pinky")),
+        proximal_links=(f"{p}thumb_proximal",) + tuple(f"{p}{f}_proximal" for f in ("index", "middle", "ring", "pinky")),
     )
 
 

@@ -14,12 +14,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from pytorch_kinematics.urdf_parser_py.urdf import URDF
 from scipy.spatial.transform import Rotation
 
-from pytorch_kinematics.urdf_parser_py.urdf import URDF
 
-
-def _origin(origin) -> np.ndarray:
+def origin_matrix(origin) -> np.ndarray:
     """(4,4) transform of a URDF <origin> (xyz, rpy: fixed-axis roll-pitch-yaw)."""
     T = np.eye(4)
     if origin is None:
@@ -70,7 +69,7 @@ class KinematicTree:
                 urdf_joints[j.name] = j
                 axis = np.asarray(j.axis if j.axis is not None else (1.0, 0.0, 0.0), float)
                 self._joints.append(_Joint(j.name, self.links.index(parent), len(self.links) - 1, j.type,
-                                           _origin(j.origin), axis / np.linalg.norm(axis)))
+                                           origin_matrix(j.origin), axis / np.linalg.norm(axis)))
                 stack.append(j.child)
         movable = [j for j in self._joints if j.kind != "fixed"]
         order = {j.name: i for i, j in enumerate(robot.joints)}

@@ -7,12 +7,19 @@
             unwrapped over time (a jump of pi in a root target blows up the simulation), relative to a root frame
             (the articulation's mount) at the clip's mean root pose: the Euler chain then stays near 0, far from
             its gimbal lock (middle angle at +-90 deg), where the PD-driven root joints spin up and explode.
-    fingers position retargeting: per frame, the driven finger joints q_t minimise
-                sum_k w_k ||p_k(q_t) - x_k,t||^2 + lambda_t ||q_t - q_{t-1}||^2 (both neighbours, Jacobi)
+            That palm-aligned root r0_t is the wrist's anchor, not a constraint: the Inspire hand's thumb sits
+            elsewhere on its palm than a human's, and a grasp is only reachable if the wrist may move a little.
+    joints  position retargeting: per frame, the finger joints and the root joints q_t minimise
+                sum_k w_k ||p_k(q_t) - x_k,t||^2 + ||r_t - r0_t||^2_W + lambda_t ||q_t - q_{t-1}||^2 (Jacobi)
             over the fingertips and intermediate keypoints (thumb MCP/IP, finger PIPs), in the table frame and
-            unscaled (the robot has to touch where the human touched), inside the joint limits: projected
-            Levenberg-Marquardt over all frames at once with a forward-difference Jacobian (6 columns).
-    smooth  a sequence-level pass: the root pose and the finger joints through a short centred window.
+            unscaled (the robot has to touch where the human touched), inside the finger joints' limits, W the
+            wrist anchor's weights (position per m^2, rotation per rad^2): projected Levenberg-Marquardt over all
+            frames at once with a forward-difference Jacobian (12 columns).
+            With grasp targets (egoaero.robot.grasp), the fingertips of fingers in contact aim at the object's
+            surface pressed in by a squeeze depth, weighted up: a PD-driven fingertip that stops on the surface
+            short of its target is what presses, and a target on the surface presses with nothing; and points
+            on the other links' convex hulls keep a clearance outside the object (_Clearance).
+    smooth  a sequence-level pass: the root pose and the joints through a short centred window.
 
 Frames without a valid hand hold the nearest valid frame's solution and are flagged invalid.
 """
@@ -25,14 +32,17 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from egoaero.contact.gaps import batched_signed_distances
 from egoaero.contact.window import smooth_on_segments
 from egoaero.demo.smoothing import smooth_poses
 from egoaero.geometry.se3 import inverse
 from egoaero.robot.config import RetargetConfig
+from egoaero.robot.grasp import GraspTargets, link_surface_points
 from egoaero.robot.hand import FINGERTIP_HUMAN, PALM_HUMAN, RobotHandSpec, palm_frames
 from egoaero.timeline import hold_nearest
 
 _FD_STEP = 1e-5  # radians, forward-difference step of the finger Jacobian
+_CLEARANCE_REACH = 0.01  # metres beyond the clearance where hull points are still watched (linearisation range)
 
 
 @dataclass(frozen=True)
@@ -95,13 +105,16 @@ def mean_root_frame(root_poses: np.ndarray, valid: np.ndarray) -> np.ndarray:
     return frame
 
 
-def retarget(human_joints: np.ndarray, valid: np.ndarray, spec: RobotHandSpec, cfg: RetargetConfig) -> Retargeted:
+def retarget(human_joints: np.ndarray, valid: np.ndarray, spec: RobotHandSpec, cfg: RetargetConfig,
+             grasp: GraspTargets | None = None) -> Retargeted:
     """Retarget a human hand trajectory to the robot hand.
 
     Args:
         human_joints: (T,21,3) MANO-order joints, table frame, metres (NaN rows allowed where not valid).
         valid: (T,) bool frames with a hand.
         spec: the robot hand. cfg: solver settings.
+        grasp: optional fingertip targets of the fingers in contact (their weight cfg.contact_weight); the
+            reported errors stay against the human hand.
     """
     t0 = time.perf_counter()
     joints = np.asarray(human_joints, float)
@@ -113,6 +126,7 @@ def retarget(human_joints: np.ndarray, valid: np.ndarray, spec: RobotHandSpec, c
     names = tuple(tree.driven)
     root_idx = [names.index(n) for n in spec.root_joints]
     finger_idx = np.array([names.index(n) for n in spec.finger_joints])
+    opt_idx = np.array(root_idx + finger_idx.tolist())  # the solved columns: root (6) then fingers
     filled = hold_nearest(joints, valid)
 
     # Wrist: the robot palm frame on the human palm frame, then the root that puts the base link there.
@@ -124,21 +138,39 @@ def retarget(human_joints: np.ndarray, valid: np.ndarray, spec: RobotHandSpec, c
     links = list(spec.tip_links) + list(spec.keypoint_links)
     target = filled[:, human_ids]  # (T,K,3)
     w = np.sqrt(np.array([cfg.tip_weight] * len(spec.tip_links) + [cfg.keypoint_weight] * len(spec.keypoint_links)))
-    lower, upper = tree.lower[finger_idx], tree.upper[finger_idx]
+    w = np.tile(w, (T, 1))  # (T,K)
+    aim = target.copy()
+    if grasp is not None:
+        press = np.asarray(grasp.contact, bool) & valid[:, None]
+        aim[:, :5] = np.where(press[..., None], grasp.tips, aim[:, :5])
+        w[:, :5] *= np.where(press, np.sqrt(cfg.contact_weight), 1.0)
+    lower, upper = tree.lower[opt_idx], tree.upper[opt_idx]
+    lower[:6], upper[:6] = -np.inf, np.inf  # the floating root is unbounded
     q = np.zeros((T, len(names)))
-    q[:, finger_idx] = np.clip(0.5 * (lower + upper), lower, upper)
-    D = len(finger_idx)
+    q[:, finger_idx] = np.clip(0.5 * (tree.lower[finger_idx] + tree.upper[finger_idx]), tree.lower[finger_idx],
+                               tree.upper[finger_idx])
+    D = len(opt_idx)
     lam = cfg.temporal_weight
+    anchor_w = np.array([cfg.wrist_position_weight] * 3 + [cfg.wrist_rotation_weight] * 3 + [0.0] * len(finger_idx))
+
+    clearance = _Clearance(spec, grasp, cfg, T) if grasp is not None and grasp.surface is not None \
+        and cfg.clearance_weight > 0 else None
+    fk_links = links + (list(clearance.links) if clearance is not None else [])
 
     def residual(qq: np.ndarray) -> np.ndarray:
-        """(N,3K) weighted residuals of configurations qq (N,D); N a multiple of T (copies of the frames)."""
-        p = (tree.forward(qq, links)[:, :, :3, 3] @ Rm.T + tm).reshape(-1, T, len(links), 3)
-        return ((p - target) * w[None, None, :, None]).reshape(len(qq), -1)
+        """(N,3K[+P]) weighted residuals of configurations qq (N,D); N a multiple of T (copies of the frames): the
+        keypoints, then the clearance of the hull points (linearised at the iteration's configuration)."""
+        fk = tree.forward(qq, fk_links)
+        p = (fk[:, :len(links), :3, 3] @ Rm.T + tm).reshape(-1, T, len(links), 3)
+        r = ((p - aim) * w[None, :, :, None]).reshape(len(qq), -1)
+        if clearance is None:
+            return r
+        return np.concatenate([r, clearance.residual(fk[:, len(links):], Rm, tm)], axis=1)
 
     def jacobian(r: np.ndarray) -> np.ndarray:
-        """(T,3K,D) forward differences of the residuals r (T,3K) at q: one forward pass for all D copies."""
+        """(T,R,D) forward differences of the residuals r (T,R) at q: one forward pass for all D copies."""
         qq = np.repeat(q[None], D, axis=0)
-        qq[np.arange(D), :, finger_idx] += _FD_STEP
+        qq[np.arange(D), :, opt_idx] += _FD_STEP
         return ((residual(qq.reshape(D * T, -1)).reshape(D, T, -1) - r[None]) / _FD_STEP).transpose(1, 2, 0)
 
     base_poses = human_palm @ palm_to_base
@@ -146,31 +178,75 @@ def retarget(human_joints: np.ndarray, valid: np.ndarray, spec: RobotHandSpec, c
     root_frame = mean_root_frame(root_poses, valid)
     Rm, tm = root_frame[:3, :3], root_frame[:3, 3]
     q[:, root_idx] = root_joint_values(inverse(root_frame) @ root_poses)
+    anchor = q[:, opt_idx].copy()
     rows = np.arange(T)[:, None]
     n_nb = np.full(T, 2.0)  # temporal neighbours of each frame
     n_nb[[0, -1]] -= 1
     for _ in range(cfg.iterations):
+        if clearance is not None:
+            clearance.linearise(tree.forward(q, fk_links)[:, len(links):], Rm, tm)
         r = residual(q)
         J = jacobian(r)
-        qf = q[:, finger_idx]
+        qf = q[:, opt_idx]
         prev, nxt = np.vstack([qf[:1], qf[:-1]]), np.vstack([qf[1:], qf[-1:]])
-        grad = np.einsum("tkd,tk->td", J, r) + lam * (n_nb[:, None] * qf - np.where(rows > 0, prev, 0)
-                                                      - np.where(rows < T - 1, nxt, 0))
-        H = np.einsum("tkd,tke->tde", J, J) + (cfg.damping + lam * n_nb)[:, None, None] * np.eye(D)
-        q[:, finger_idx] = np.clip(qf - np.linalg.solve(H, grad[..., None])[..., 0], lower, upper)
+        grad = (np.einsum("tkd,tk->td", J, r) + anchor_w * (qf - anchor)
+                + lam * (n_nb[:, None] * qf - np.where(rows > 0, prev, 0) - np.where(rows < T - 1, nxt, 0)))
+        H = (np.einsum("tkd,tke->tde", J, J) + np.eye(D) * anchor_w
+             + (cfg.damping + lam * n_nb)[:, None, None] * np.eye(D))
+        q[:, opt_idx] = np.clip(qf - np.linalg.solve(H, grad[..., None])[..., 0], lower, upper)
 
-    # In range: no joint at a limit that the fit pushes past (a last gradient, at the solution).
+    # In range: no finger joint at a limit that the fit pushes past (a last gradient, at the solution).
     r = residual(q)
-    g = np.einsum("tkd,tk->td", jacobian(r), r)
+    g = np.einsum("tkd,tk->td", jacobian(r)[:, :3 * len(links)], r[:, :3 * len(links)])[:, 6:]
     qf = q[:, finger_idx]
+    flo, fup = tree.lower[finger_idx], tree.upper[finger_idx]
     tol = cfg.limit_tolerance
     # Pushed past: at the lower limit with the descent direction (-g) negative, or at the upper one with it positive.
-    past = ((qf <= lower + tol) & (g > 1e-6)) | ((qf >= upper - tol) & (g < -1e-6))  # (T,D)
+    past = ((qf <= flo + tol) & (g > 1e-6)) | ((qf >= fup - tol) & (g < -1e-6))  # (T,D)
     in_range = valid[:, None] & ~(past.astype(float) @ spec.joint_finger_matrix() > 0)  # (T,5)
 
     if cfg.smoothing_window > 1:
-        q[:, finger_idx] = smooth_on_segments(q[:, finger_idx], np.ones(T, bool), cfg.smoothing_window, np.ones(T))
-    robot = tree.forward(q, links)[:, :, :3, 3] @ Rm.T + tm
-    return Retargeted(qpos=q, root_frame=root_frame, joint_names=names, base_poses=base_poses, robot_tips=robot[:, :5],
-                      human_tips=filled[:, list(FINGERTIP_HUMAN)], robot_keypoints=robot, human_keypoints=target,
-                      valid=valid, in_range=in_range, seconds=time.perf_counter() - t0)
+        q[:, opt_idx] = smooth_on_segments(q[:, opt_idx], np.ones(T, bool), cfg.smoothing_window, np.ones(T))
+    fk = tree.forward(q, links + [spec.base_link])
+    robot = fk[:, :-1, :3, 3] @ Rm.T + tm
+    return Retargeted(qpos=q, root_frame=root_frame, joint_names=names, base_poses=root_frame @ fk[:, -1],
+                      robot_tips=robot[:, :5], human_tips=filled[:, list(FINGERTIP_HUMAN)], robot_keypoints=robot,
+                      human_keypoints=target, valid=valid, in_range=in_range, seconds=time.perf_counter() - t0)
+
+
+class _Clearance:
+    """The hand's collision surfaces kept outside the object (egoaero.robot.grasp): residual rows
+    w_c max(0, c - s_t(x)) over points x on the links' convex hulls, s_t the signed distance to the object surface,
+    c the clearance. The signed distance is linearised at each iteration's configuration (s0 + n0 . (x - x0), the
+    nearest sample's normal n0): one nearest-neighbour query per point and iteration, not one per Jacobian column.
+    The links of fingers pressing on the object are exempt (their targets are inside it, see GraspTargets: what
+    presses there is grip).
+    """
+
+    def __init__(self, spec: RobotHandSpec, grasp: GraspTargets, cfg: RetargetConfig, T: int) -> None:
+        self.links, self.points, self.row = link_surface_points(spec.urdf, cfg.clearance_points)
+        finger = {n: f for f, n in enumerate(spec.distal_links)}
+        finger.update({n: f for f, n in enumerate(spec.proximal_links)})
+        of_point = np.array([finger.get(self.links[r], -1) for r in self.row])  # (P,) finger of a finger link
+        exempt = (of_point >= 0)[None] & np.asarray(grasp.contact, bool)[:, np.maximum(of_point, 0)]
+        self.on = ~exempt & np.asarray(grasp.object_valid, bool)[:, None]  # (T,P)
+        self.poses, self.surface = grasp.object_poses, grasp.surface
+        self.c, self.w, self.T = cfg.clearance, np.sqrt(cfg.clearance_weight), T
+
+    def _world(self, link_poses: np.ndarray, Rm: np.ndarray, tm: np.ndarray) -> np.ndarray:
+        """(N,P,3) hull points, table frame, of link poses (N,L,4,4) in the mount frame."""
+        per_point = link_poses[:, self.row]  # (N,P,4,4)
+        R, t = per_point[..., :3, :3], per_point[..., :3, 3]
+        return (np.einsum("npij,pj->npi", R, self.points) + t) @ Rm.T + tm
+
+    def linearise(self, link_poses: np.ndarray, Rm: np.ndarray, tm: np.ndarray) -> None:
+        self.x0 = self._world(link_poses, Rm, tm)  # (T,P,3)
+        s, n = batched_signed_distances(self.x0, self.poses, self.surface, self.c + _CLEARANCE_REACH, workers=1)
+        self.active = self.on & np.isfinite(s) & (s < self.c + _CLEARANCE_REACH)
+        self.s0, self.n0 = np.where(self.active, s, 0.0), n
+
+    def residual(self, link_poses: np.ndarray, Rm: np.ndarray, tm: np.ndarray) -> np.ndarray:
+        x = self._world(link_poses, Rm, tm).reshape(-1, self.T, len(self.row), 3)
+        s = self.s0 + np.einsum("ntpi,tpi->ntp", x - self.x0, self.n0)
+        r = np.where(self.active, self.w * np.maximum(self.c - s, 0.0), 0.0)
+        return r.reshape(len(link_poses), -1)

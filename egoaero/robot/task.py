@@ -54,6 +54,18 @@ def frame_windows(mask: np.ndarray) -> list[list[int]]:
     return [[int(a), int(b)] for a, b in runs(np.asarray(mask, bool))]
 
 
+def finger_contact(gaps_after: np.ndarray, hand_valid: np.ndarray, contact_tolerance: float, contact_bridge: int = 0,
+                   min_contact_frames: int = 1) -> np.ndarray:
+    """(T,5) bool fingers thumb..little in contact: the gap after contact optimization (T,5) metres (NaN without a
+    pose) below contact_tolerance on valid hand frames (T,), each finger's runs cleaned (gaps of contact_bridge
+    frames bridged, runs shorter than min_contact_frames dropped): the per-frame gap flickers around the tolerance,
+    and the stage II reward, the penetration check and the grasp targets would switch a finger on and off."""
+    with np.errstate(invalid="ignore"):
+        touching = np.asarray(gaps_after, float) < contact_tolerance
+    return np.stack([clean_runs(touching[:, f], contact_bridge, min_contact_frames)
+                     for f in range(touching.shape[1])], axis=1) & np.asarray(hand_valid, bool)[:, None]
+
+
 def task_reference(hand_joints: np.ndarray, hand_valid: np.ndarray, object_poses: np.ndarray,
                    object_valid: np.ndarray, robot_qpos: np.ndarray, robot_base_poses: np.ndarray,
                    contact_window: np.ndarray, grasp: np.ndarray, gaps_after: np.ndarray, contact_tolerance: float,
@@ -66,9 +78,7 @@ def task_reference(hand_joints: np.ndarray, hand_valid: np.ndarray, object_poses
         object_poses: (T,4,4) object-to-table; object_valid: (T,) bool.
         robot_qpos: (T,D) retargeted driven joints; robot_base_poses: (T,4,4).
         contact_window, grasp: (T,) bool from the contact report. gaps_after: (T,5) metres (NaN without a pose).
-        contact_tolerance: metres. contact_bridge, min_contact_frames: frames; a finger's contact runs are cleaned
-            (gaps this short bridged, runs this short dropped): the per-frame gap flickers around the tolerance,
-            and the stage II reward and penetration check would switch a finger on and off from frame to frame.
+        contact_tolerance: metres. contact_bridge, min_contact_frames: frames (finger_contact).
     """
     joints = np.asarray(hand_joints, float)
     T = len(joints)
@@ -77,14 +87,11 @@ def task_reference(hand_joints: np.ndarray, hand_valid: np.ndarray, object_poses
     if ok.any():
         wrist[ok] = palm_frames(joints[ok, PALM_HUMAN[0]], joints[ok][:, list(PALM_HUMAN[1:])])
     ids = list(FINGERTIP_HUMAN) + list(spec.keypoint_human)
-    with np.errstate(invalid="ignore"):
-        touching = np.asarray(gaps_after, float) < contact_tolerance
     return {
         "object_poses": np.asarray(object_poses, float), "object_valid": np.asarray(object_valid, bool),
         "wrist_poses": wrist, "human_tips": joints[:, list(FINGERTIP_HUMAN)], "human_keypoints": joints[:, ids],
         "hand_valid": ok, "robot_qpos": np.asarray(robot_qpos, float),
         "robot_base_poses": np.asarray(robot_base_poses, float),
         "contact_window": np.asarray(contact_window, bool), "grasp": np.asarray(grasp, bool),
-        "finger_contact": np.stack([clean_runs(touching[:, f], contact_bridge, min_contact_frames)
-                                    for f in range(touching.shape[1])], axis=1) & ok[:, None],
+        "finger_contact": finger_contact(gaps_after, ok, contact_tolerance, contact_bridge, min_contact_frames),
     }

@@ -6,6 +6,7 @@ import pytest
 from egoaero.geometry.se3 import inverse
 from egoaero.hand.model import OpenHand
 from egoaero.robot.config import RetargetConfig
+from egoaero.robot.grasp import GraspTargets
 from egoaero.robot.hand import FINGERTIP_HUMAN, PALM_HUMAN, palm_frames, robot_hand
 from egoaero.robot.retarget import hand_offset, retarget, root_joint_values
 
@@ -120,3 +121,69 @@ def test_deterministic():
     a = retarget(joints, np.ones(8, bool), spec, RetargetConfig())
     b = retarget(joints, np.ones(8, bool), spec, replace(RetargetConfig()))
     assert np.array_equal(a.qpos, b.qpos) and np.array_equal(a.robot_keypoints, b.robot_keypoints)
+
+
+def test_the_wrist_moves_off_the_palm_anchor_when_the_fingers_cannot_reach():
+    # The human's fingers 12 mm off where the robot's palm frame puts them (another hand's proportions): the
+    # fingers alone cannot follow a rigid shift, the wrist can.
+    spec = robot_hand("inspire_right")
+    q, _ = _random_q(spec, 10, np.random.default_rng(5))
+    joints = _robot_as_human(spec, q)
+    moved = [j for j in range(21) if j not in PALM_HUMAN]
+    joints[:, moved] += np.array([0.004, -0.008, 0.008])
+    held = retarget(joints, np.ones(10, bool), spec,
+                    replace(EXACT, wrist_position_weight=1e6, wrist_rotation_weight=1e6))
+    free = retarget(joints, np.ones(10, bool), spec, EXACT)
+    assert np.nanmedian(held.tip_errors()) > 0.006
+    assert np.nanmedian(free.tip_errors()) < 0.5 * np.nanmedian(held.tip_errors())
+    # the base link still follows the root joints through the URDF's chain
+    np.testing.assert_allclose(free.root_frame @ spec.tree.forward(free.qpos, [spec.base_link])[:, 0],
+                               free.base_poses, atol=1e-9)
+
+
+def test_fingers_in_contact_aim_at_their_grasp_targets():
+    spec = robot_hand("inspire_right")
+    q, _ = _random_q(spec, 8, np.random.default_rng(6))
+    joints = _robot_as_human(spec, q)
+    palm = palm_frames(joints[:, 0], joints[:, [5, 9, 13, 17]])
+    tips = joints[:, list(FINGERTIP_HUMAN)]
+    pressed = tips - 0.006 * palm[:, None, :3, 2]  # 6 mm along the palm normal, thumb and index only
+    contact = np.zeros((8, 5), bool)
+    contact[:, :2] = True
+    res = retarget(joints, np.ones(8, bool), spec, EXACT, GraspTargets(tips=pressed, contact=contact))
+    base = retarget(joints, np.ones(8, bool), spec, EXACT)
+    to_target = np.linalg.norm(res.robot_tips - pressed, axis=-1)[:, :2]
+    before = np.linalg.norm(base.robot_tips - pressed, axis=-1)[:, :2]
+    assert np.median(to_target) < 0.5 * np.median(before)
+    # errors are still reported against the human hand
+    np.testing.assert_allclose(res.tip_errors(), np.linalg.norm(res.robot_tips - tips, axis=-1))
+
+
+def test_grasp_clearance_keeps_the_palm_out_of_the_object():
+    # A ball where the robot's palm sits: with the clearance term the hand's hulls end up outside it.
+    import trimesh
+
+    from egoaero.contact.gaps import batched_signed_distances
+    from egoaero.geometry.surface import SurfaceSamples
+    from egoaero.robot.grasp import link_surface_points
+
+    spec = robot_hand("inspire_right")
+    q, _ = _random_q(spec, 6, np.random.default_rng(7))
+    joints = _robot_as_human(spec, q)
+    palm = palm_frames(joints[:, 0], joints[:, [5, 9, 13, 17]])
+    surface = SurfaceSamples.from_mesh(trimesh.creation.icosphere(3, 0.03), 3000, np.random.default_rng(0))
+    poses = np.tile(np.eye(4), (6, 1, 1))
+    poses[:, :3, 3] = palm[:, :3, 3] - 0.035 * palm[:, :3, 2]  # 5 mm into the palm side
+    grasp = GraspTargets(tips=joints[:, list(FINGERTIP_HUMAN)], contact=np.zeros((6, 5), bool), object_poses=poses,
+                         object_valid=np.ones(6, bool), surface=surface)
+    links, pts, row = link_surface_points(spec.urdf, 48)
+
+    def deepest(res):
+        fk = (res.root_frame @ spec.tree.forward(res.qpos, list(links)))[:, row]  # (T,P,4,4) table frame
+        x = np.einsum("tpij,pj->tpi", fk[..., :3, :3], pts) + fk[..., :3, 3]
+        return np.nanmin(np.where(np.isfinite(s := batched_signed_distances(x, poses, surface, 0.02)[0]), s, np.nan))
+
+    free = retarget(joints, np.ones(6, bool), spec, EXACT)
+    cleared = retarget(joints, np.ones(6, bool), spec, replace(EXACT, clearance_weight=10.0), grasp)
+    assert deepest(free) < -0.004
+    assert deepest(cleared) > -0.002
