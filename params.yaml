@@ -490,7 +490,7 @@ robot:
     keypoint_weight: 0.5
     temporal_weight: 0.02
     damping: 0.0001
-    iterations: 25
+    iterations: 80
     smoothing_window: 5
     limit_tolerance: 0.001
     wrist_position_weight: 0.05

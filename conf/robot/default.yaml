@@ -7,7 +7,8 @@ retarget:                   # position retargeting of the finger and root joints
                             # the Inspire hand poorly (dex-retargeting issue #63)
   temporal_weight: 0.02     # lambda_t of ||q_t - q_{t-1}||^2 (per rad^2)
   damping: 0.0001           # Levenberg-Marquardt damping
-  iterations: 25            # solver sweeps over all frames at once
+  iterations: 80            # solver sweeps over all frames at once (the frames couple through the temporal term:
+                            # 25 left robot-reachable hands 1.7 mm off, 80 0.6 mm)
   smoothing_window: 5       # frames, the sequence-level pass over the palm pose and the finger joints (odd; 1 = off)
   limit_tolerance: 0.001    # radians: a joint this close to a limit that the fit pushes past marks the finger out of range
   wrist_position_weight: 0.05    # per m^2: the root's pull toward the palm-aligned pose (4.5 cm costs as much as

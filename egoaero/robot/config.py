@@ -16,7 +16,7 @@ class RetargetConfig:
     keypoint_weight: float = 0.5      # weight of each intermediate keypoint residual (thumb MCP/IP, finger PIPs)
     temporal_weight: float = 0.02     # lambda_t of sum_t ||q_t - q_{t-1}||^2 (per rad^2, against m^2 residuals)
     damping: float = 1e-4             # Levenberg-Marquardt damping of the 6x6 normal equations
-    iterations: int = 25              # Gauss-Newton sweeps over all frames at once
+    iterations: int = 80              # Gauss-Newton sweeps over all frames at once
     smoothing_window: int = 5         # frames, triangular kernel of the sequence-level pass (1 = off)
     limit_tolerance: float = 1e-3     # radians: a joint this close to a limit, pushed outward, is "out of range"
     wrist_position_weight: float = 0.05   # per m^2: the root's pull toward the palm-aligned pose (4.5 cm costs as

@@ -14,7 +14,7 @@
             over the fingertips and intermediate keypoints (thumb MCP/IP, finger PIPs), in the table frame and
             unscaled (the robot has to touch where the human touched), inside the finger joints' limits, W the
             wrist anchor's weights (position per m^2, rotation per rad^2): projected Levenberg-Marquardt over all
-            frames at once with a forward-difference Jacobian (12 columns).
+            frames at once with the kinematic tree's analytic Jacobian (12 columns).
             With grasp targets (egoaero.robot.grasp), the fingertips of fingers in contact aim at the object's
             surface pressed in by a squeeze depth, weighted up: a PD-driven fingertip that stops on the surface
             short of its target is what presses, and a target on the surface presses with nothing; and points
@@ -41,8 +41,7 @@ from egoaero.robot.grasp import GraspTargets, link_surface_points
 from egoaero.robot.hand import FINGERTIP_HUMAN, PALM_HUMAN, RobotHandSpec, palm_frames
 from egoaero.timeline import hold_nearest
 
-_FD_STEP = 1e-5  # radians, forward-difference step of the finger Jacobian
-_CLEARANCE_REACH = 0.01  # metres beyond the clearance where hull points are still watched (linearisation range)
+_CLEARANCE_REACH = 0.01  # metres beyond the clearance where the hull points' distances are resolved
 
 
 @dataclass(frozen=True)
@@ -153,25 +152,25 @@ def retarget(human_joints: np.ndarray, valid: np.ndarray, spec: RobotHandSpec, c
     lam = cfg.temporal_weight
     anchor_w = np.array([cfg.wrist_position_weight] * 3 + [cfg.wrist_rotation_weight] * 3 + [0.0] * len(finger_idx))
 
-    clearance = _Clearance(spec, grasp, cfg, T) if grasp is not None and grasp.surface is not None \
+    clearance = _Clearance(spec, grasp, cfg) if grasp is not None and grasp.surface is not None \
         and cfg.clearance_weight > 0 else None
-    fk_links = links + (list(clearance.links) if clearance is not None else [])
+    K = len(links)
+    point_links = links + (list(clearance.links) if clearance is not None else [])
+    point_local = np.zeros((K, 3)) if clearance is None else np.vstack([np.zeros((K, 3)), clearance.points])
+    point_rows = np.arange(K) if clearance is None else np.concatenate([np.arange(K), K + clearance.row])
 
-    def residual(qq: np.ndarray) -> np.ndarray:
-        """(N,3K[+P]) weighted residuals of configurations qq (N,D); N a multiple of T (copies of the frames): the
-        keypoints, then the clearance of the hull points (linearised at the iteration's configuration)."""
-        fk = tree.forward(qq, fk_links)
-        p = (fk[:, :len(links), :3, 3] @ Rm.T + tm).reshape(-1, T, len(links), 3)
-        r = ((p - aim) * w[None, :, :, None]).reshape(len(qq), -1)
+    def linearised(qq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Residuals r (T,R) at configurations qq (T,D) and their Jacobian (T,R,D) over the solved columns: the
+        keypoints (3K rows), then with grasp targets the hull clearances."""
+        x, Jx = tree.point_jacobian(qq, point_links, point_local, point_rows)  # mount frame
+        x = x @ Rm.T + tm
+        Jx = Rm @ Jx[..., opt_idx]  # table frame
+        r = ((x[:, :K] - aim) * w[..., None]).reshape(T, -1)
+        J = (Jx[:, :K] * w[..., None, None]).reshape(T, 3 * K, D)
         if clearance is None:
-            return r
-        return np.concatenate([r, clearance.residual(fk[:, len(links):], Rm, tm)], axis=1)
-
-    def jacobian(r: np.ndarray) -> np.ndarray:
-        """(T,R,D) forward differences of the residuals r (T,R) at q: one forward pass for all D copies."""
-        qq = np.repeat(q[None], D, axis=0)
-        qq[np.arange(D), :, opt_idx] += _FD_STEP
-        return ((residual(qq.reshape(D * T, -1)).reshape(D, T, -1) - r[None]) / _FD_STEP).transpose(1, 2, 0)
+            return r, J
+        rc, Jc = clearance.rows(x[:, K:], Jx[:, K:])
+        return np.concatenate([r, rc], axis=1), np.concatenate([J, Jc], axis=1)
 
     base_poses = human_palm @ palm_to_base
     root_poses = base_poses @ inverse(root_to_base)
@@ -183,10 +182,7 @@ def retarget(human_joints: np.ndarray, valid: np.ndarray, spec: RobotHandSpec, c
     n_nb = np.full(T, 2.0)  # temporal neighbours of each frame
     n_nb[[0, -1]] -= 1
     for _ in range(cfg.iterations):
-        if clearance is not None:
-            clearance.linearise(tree.forward(q, fk_links)[:, len(links):], Rm, tm)
-        r = residual(q)
-        J = jacobian(r)
+        r, J = linearised(q)
         qf = q[:, opt_idx]
         prev, nxt = np.vstack([qf[:1], qf[:-1]]), np.vstack([qf[1:], qf[-1:]])
         grad = (np.einsum("tkd,tk->td", J, r) + anchor_w * (qf - anchor)
@@ -196,8 +192,8 @@ def retarget(human_joints: np.ndarray, valid: np.ndarray, spec: RobotHandSpec, c
         q[:, opt_idx] = np.clip(qf - np.linalg.solve(H, grad[..., None])[..., 0], lower, upper)
 
     # In range: no finger joint at a limit that the fit pushes past (a last gradient, at the solution).
-    r = residual(q)
-    g = np.einsum("tkd,tk->td", jacobian(r)[:, :3 * len(links)], r[:, :3 * len(links)])[:, 6:]
+    r, J = linearised(q)
+    g = np.einsum("tkd,tk->td", J[:, :3 * K], r[:, :3 * K])[:, 6:]
     qf = q[:, finger_idx]
     flo, fup = tree.lower[finger_idx], tree.upper[finger_idx]
     tol = cfg.limit_tolerance
@@ -216,14 +212,13 @@ def retarget(human_joints: np.ndarray, valid: np.ndarray, spec: RobotHandSpec, c
 
 class _Clearance:
     """The hand's collision surfaces kept outside the object (egoaero.robot.grasp): residual rows
-    w_c max(0, c - s_t(x)) over points x on the links' convex hulls, s_t the signed distance to the object surface,
-    c the clearance. The signed distance is linearised at each iteration's configuration (s0 + n0 . (x - x0), the
-    nearest sample's normal n0): one nearest-neighbour query per point and iteration, not one per Jacobian column.
+    w_c max(0, c - s_t(x)) over points x on the links' convex hulls, s_t the signed distance to the object surface
+    and c the clearance. Their Jacobian is the nearest sample's normal times the point's: ds = n . dx.
     The links of fingers pressing on the object are exempt (their targets are inside it, see GraspTargets: what
     presses there is grip).
     """
 
-    def __init__(self, spec: RobotHandSpec, grasp: GraspTargets, cfg: RetargetConfig, T: int) -> None:
+    def __init__(self, spec: RobotHandSpec, grasp: GraspTargets, cfg: RetargetConfig) -> None:
         self.links, self.points, self.row = link_surface_points(spec.urdf, cfg.clearance_points)
         finger = {n: f for f, n in enumerate(spec.distal_links)}
         finger.update({n: f for f, n in enumerate(spec.proximal_links)})
@@ -231,22 +226,11 @@ class _Clearance:
         exempt = (of_point >= 0)[None] & np.asarray(grasp.contact, bool)[:, np.maximum(of_point, 0)]
         self.on = ~exempt & np.asarray(grasp.object_valid, bool)[:, None]  # (T,P)
         self.poses, self.surface = grasp.object_poses, grasp.surface
-        self.c, self.w, self.T = cfg.clearance, np.sqrt(cfg.clearance_weight), T
+        self.c, self.w = cfg.clearance, np.sqrt(cfg.clearance_weight)
 
-    def _world(self, link_poses: np.ndarray, Rm: np.ndarray, tm: np.ndarray) -> np.ndarray:
-        """(N,P,3) hull points, table frame, of link poses (N,L,4,4) in the mount frame."""
-        per_point = link_poses[:, self.row]  # (N,P,4,4)
-        R, t = per_point[..., :3, :3], per_point[..., :3, 3]
-        return (np.einsum("npij,pj->npi", R, self.points) + t) @ Rm.T + tm
-
-    def linearise(self, link_poses: np.ndarray, Rm: np.ndarray, tm: np.ndarray) -> None:
-        self.x0 = self._world(link_poses, Rm, tm)  # (T,P,3)
-        s, n = batched_signed_distances(self.x0, self.poses, self.surface, self.c + _CLEARANCE_REACH, workers=1)
-        self.active = self.on & np.isfinite(s) & (s < self.c + _CLEARANCE_REACH)
-        self.s0, self.n0 = np.where(self.active, s, 0.0), n
-
-    def residual(self, link_poses: np.ndarray, Rm: np.ndarray, tm: np.ndarray) -> np.ndarray:
-        x = self._world(link_poses, Rm, tm).reshape(-1, self.T, len(self.row), 3)
-        s = self.s0 + np.einsum("ntpi,tpi->ntp", x - self.x0, self.n0)
-        r = np.where(self.active, self.w * np.maximum(self.c - s, 0.0), 0.0)
-        return r.reshape(len(link_poses), -1)
+    def rows(self, x: np.ndarray, Jx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Residuals (T,P) and Jacobian (T,P,D) of hull points x (T,P,3), table frame, Jacobian Jx (T,P,3,D)."""
+        s, n = batched_signed_distances(x, self.poses, self.surface, self.c + _CLEARANCE_REACH, workers=1)
+        hit = self.on & np.isfinite(s) & (s < self.c)
+        r = np.where(hit, self.w * (self.c - np.where(hit, s, 0.0)), 0.0)
+        return r, -self.w * np.einsum("tpi,tpid->tpd", n, Jx) * hit[..., None]

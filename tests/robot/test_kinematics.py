@@ -40,3 +40,25 @@ def test_a_urdf_without_a_single_root_is_refused():
     two_roots = b"<robot name='r'><link name='a'/><link name='b'/></robot>"
     with pytest.raises(ValueError, match="one root link"):
         KinematicTree(two_roots)
+
+
+def test_point_jacobian_matches_finite_differences_of_forward(spec):
+    # points on several links (the thumb's mimic chain and a prismatic root included), against central differences
+    tree = spec.tree
+    rng = np.random.default_rng(3)
+    q = rng.uniform(np.maximum(tree.lower, -1.0), np.minimum(tree.upper, 1.0), (5, len(tree.driven)))
+    links = list(spec.tip_links) + ["right_hand_thumb_proximal", "right_hand_hand_base_link"]
+    local = rng.normal(0, 0.02, (9, 3))
+    rows = np.array([0, 1, 2, 3, 4, 5, 6, 0, 5])
+
+    def points(qq):
+        poses = tree.forward(qq, links)[:, rows]
+        return np.einsum("npij,pj->npi", poses[..., :3, :3], local) + poses[..., :3, 3]
+
+    x, J = tree.point_jacobian(q, links, local, rows)
+    np.testing.assert_allclose(x, points(q), atol=1e-12)
+    eps = 1e-6
+    fd = np.stack([(points(q + eps * np.eye(len(tree.driven))[d]) - points(q - eps * np.eye(len(tree.driven))[d]))
+                   / (2 * eps) for d in range(len(tree.driven))], axis=-1)
+    np.testing.assert_allclose(J, fd, atol=1e-7)
+    assert np.abs(J[..., :3]).max() > 0.5  # the root's prismatic columns move every point
