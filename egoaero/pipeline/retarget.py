@@ -1,13 +1,14 @@
 """Stage `retarget`: the contact-optimized human hand to the robot hand (egoaero.robot.retarget).
 
 Input: contact_opt/demo.npz + demo.json (the table-frame demo; with contact.enabled=false it is the assembled demo
-unchanged), contact_opt/contact_report.npz and the object mesh the demo names: the fingers in contact
-(egoaero.robot.task.finger_contact) get fingertip targets pressed into the object with robot.retarget.grasp
-(egoaero.robot.grasp); a demo without a mesh or object poses is retargeted to the human hand alone. Outputs (egoaero.pipeline.outputs): RETARGET_REFERENCE, the robot reference trajectory (driven joint
-positions in URDF order and their names, the root and finger joints apart, the base-link poses, valid and
-in-range flags); RETARGET_REPORT, robot and human fingertips and keypoints row by row (the metrics contract's
-retarget block); RETARGET_HEADER, the robot hand, its URDF and ManiSkill agent, the hand-to-robot offset and the
-solver settings. A demo without any valid hand frame gets only the header, with usable: false and the reason.
+unchanged); with robot.retarget.grasp also contact_opt/contact_report.npz and the object mesh the demo names: the
+fingers in contact (egoaero.robot.task.finger_contact) get fingertip targets pressed into the object
+(egoaero.robot.grasp), and a demo without a mesh or object poses is retargeted to the human hand alone.
+Outputs (egoaero.pipeline.outputs): RETARGET_REFERENCE, the robot reference trajectory (driven joint positions in
+URDF order and their names, the root and finger joints apart, the base-link poses, valid and in-range flags);
+RETARGET_REPORT, robot and human fingertips and keypoints row by row (the metrics contract's retarget block);
+RETARGET_HEADER, the robot hand, its URDF and ManiSkill agent, the hand-to-robot offset and the solver settings.
+A demo without any valid hand frame gets only the header, with usable: false and the reason.
 """
 
 from __future__ import annotations

@@ -93,7 +93,8 @@ def _inspire(side: str) -> RobotHandSpec:
         base_link=f"{p}hand_base_link",
         finger_of_joint=(0, 0, 1, 2, 3, 4),
         distal_links=(f"{p}thumb_distal",) + tuple(f"{p}{f}_middle" for f in ("index", "middle", "ring", "pinky")),
-        proximal_links=(f"{p}thumb_proximal",) + tuple(f"{p}{f}_proximal" for f in ("index", "middle", "ring", "pinky")),
+        proximal_links=(f"{p}thumb_proximal",) + tuple(f"{p}{f}_proximal"
+                                                        for f in ("index", "middle", "ring", "pinky")),
     )
 
 

@@ -80,14 +80,15 @@ class KinematicTree:
                 stack.append(j.child)
         # _downstream[i, l]: link l is joint i's child or below it (joint i moves it)
         self._downstream = np.zeros((len(self._joints), len(self.links)), bool)
-        for i, j in enumerate(self._joints):
+        by_child = {j.child: i for i, j in enumerate(self._joints)}
+        for i in reversed(range(len(self._joints))):  # stored parents first: a joint is complete before its parent
+            j = self._joints[i]
             self._downstream[i, j.child] = True
-        for i in reversed(range(len(self._joints))):  # stored parents first: children are done before parents
-            for k, jj in enumerate(self._joints):
-                if jj.parent == self._joints[i].child:
-                    self._downstream[i] |= self._downstream[k]
+            if j.parent in by_child:
+                self._downstream[by_child[j.parent]] |= self._downstream[i]
         self._skew = [(_skew(j.axis), _skew(j.axis) @ _skew(j.axis)) for j in self._joints]
-        movable = [j for j in self._joints if j.kind != "fixed"]
+        self._movable = [i for i, j in enumerate(self._joints) if j.kind != "fixed"]
+        movable = [self._joints[i] for i in self._movable]
         order = {j.name: i for i, j in enumerate(robot.joints)}
         self.driven: list[str] = sorted((j.name for j in movable if urdf_joints[j.name].mimic is None),
                                         key=order.__getitem__)
@@ -168,9 +169,8 @@ class KinematicTree:
         poses = self.forward(q)
         lp = poses[:, link_of]
         x = np.einsum("npij,pj->npi", lp[..., :3, :3], points) + lp[..., :3, 3]
-        movable = [i for i, j in enumerate(self._joints) if j.kind != "fixed"]
-        Jm = np.zeros((len(movable),) + x.shape)  # per movable joint, then mapped to the driven ones at once
-        for m, i in enumerate(movable):
+        Jm = np.zeros((len(self._movable),) + x.shape)  # per movable joint, then mapped to the driven ones at once
+        for m, i in enumerate(self._movable):
             j = self._joints[i]
             on = self._downstream[i][link_of]
             if not on.any():
@@ -184,7 +184,7 @@ class KinematicTree:
             ax, ay, az = a[:, None, 0], a[:, None, 1], a[:, None, 2]
             Jm[m][:, on] = np.stack([ay * d[..., 2] - az * d[..., 1], az * d[..., 0] - ax * d[..., 2],
                                      ax * d[..., 1] - ay * d[..., 0]], axis=-1)
-        J = np.tensordot(Jm, self._A[movable], axes=([0], [0]))  # (N,P,3,D)
+        J = np.tensordot(Jm, self._A[self._movable], axes=([0], [0]))  # (N,P,3,D)
         return x, J
 
     def link_index(self, name: str) -> int:
