@@ -114,9 +114,9 @@ def batched_signed_distances(points: np.ndarray, object_poses: np.ndarray, surfa
         workers: k-d tree query threads (-1 all cores; 1 for a handful of points, where threads cost more).
 
     Returns:
-        distance (F,M) metres (> 0 outside; +inf for unresolved points); normal (F,M,3) the nearest sample's
-        outward normal in the table frame (0 for unresolved points); with nearest, also (F,M,3) the nearest
-        sample pi(x), table frame.
+        distance (F,M) metres (> 0 outside; +inf for unresolved points: farther than max_distance, or not
+        finite); normal (F,M,3) the nearest sample's outward normal in the table frame (0 for unresolved points);
+        with nearest, also (F,M,3) the nearest sample pi(x), table frame.
     """
     F, M = points.shape[:2]
     if F == 0 or M == 0:
@@ -125,7 +125,12 @@ def batched_signed_distances(points: np.ndarray, object_poses: np.ndarray, surfa
     # Object frame: R^T (x - q), per frame; as row vectors (x - q) R. Batched matmul: einsum does not use BLAS here
     # and cost a third of a contact optimization.
     local = (np.asarray(points, float) - q[:, None]) @ R
-    dist, index = surface.tree.query(local.reshape(-1, 3), distance_upper_bound=max_distance, workers=workers)
+    # A non-finite point (a simulation that blew up, a pose that is NaN) is unresolved, not a query error.
+    finite = np.isfinite(local.reshape(-1, 3)).all(axis=1)
+    dist, index = np.full(F * M, np.inf), np.zeros(F * M, int)
+    if finite.any():
+        dist[finite], index[finite] = surface.tree.query(local.reshape(-1, 3)[finite], distance_upper_bound=max_distance,
+                                                         workers=workers)
     found = np.isfinite(dist)
     index = np.where(found, index, 0)
     n_local = surface.normals[index] * found[:, None]

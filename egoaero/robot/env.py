@@ -211,6 +211,8 @@ class EgoAeroTrackEnv(BaseEnv):
             if ctrl.action_space.shape[0]:
                 action_names += [j.name for j in ctrl.joints]
         self._action_index = torch.as_tensor([names.index(n) for n in action_names], device=self.device)
+        # (T,A) the reference's pd_joint_pos actions, gathered once: reference_action runs every replayed step
+        self._reference_actions = self.ref.torch.robot_qpos[:, self._action_index].contiguous()
         self.action_joint_names: tuple[str, ...] = tuple(action_names)  # the pd_joint_pos action's components
         self._action_joints = [j for ctrl in self.agent.controller.controllers.values() if ctrl.action_space.shape[0]
                                for j in ctrl.joints]
@@ -237,8 +239,7 @@ class EgoAeroTrackEnv(BaseEnv):
 
     def reference_action(self, frame: torch.Tensor) -> torch.Tensor:
         """(N,A) the pd_joint_pos action holding the retargeted joints of reference frames `frame` (N,)."""
-        f = torch.clamp(frame, 0, self.ref.T - 1)
-        return self.ref.torch.robot_qpos[f][:, self._action_index]
+        return self._reference_actions[torch.clamp(frame, 0, self.ref.T - 1)]
 
     # --- episodes ------------------------------------------------------------------------------------------------
     def _initialize_episode(self, env_idx: torch.Tensor, options: dict):
@@ -281,21 +282,26 @@ class EgoAeroTrackEnv(BaseEnv):
         if not isinstance(action, (torch.Tensor, np.ndarray)):
             return super()._step_action(action)
         a = torch.as_tensor(action, dtype=torch.float32, device=self.device).reshape(self.num_envs, -1)
-        if self.cfg.velocity_feedforward:
-            # Velocity feed-forward: the drives chase the targets' own rate of change. A position-only PD drive
-            # damps against the motion and lags it by v * damping / stiffness (3 cm at 0.3 m/s for the hand's root).
-            self._feedforward = (a - self._prev_target) * self._control_freq
-            self._prev_target = a.clone()
+        # Velocity feed-forward: the drives chase the targets' own rate of change. A position-only PD drive damps
+        # against the motion and lags it by v * damping / stiffness (3 cm at 0.3 m/s for the hand's root).
         if self.gpu_sim_enabled:
+            if self.cfg.velocity_feedforward:
+                self._feedforward = (a - self._prev_target) * self._control_freq
+                self._prev_target = a.clone()
             return super()._step_action(a)
         # CPU simulation: the targets go straight to the PhysX joints. ManiSkill's controller path turns every
         # joint's target into a tensor and back, one joint at a time, twice with the feed-forward (a third of a
-        # step's time). pd_joint_pos here has no clipping, normalization or interpolation to skip.
-        for joint, target in zip(self._px_action_joints, a[0].tolist()):
-            joint.set_drive_target(target)
-        if self._feedforward is not None:
-            for joint, velocity in zip(self._px_action_joints, self._feedforward[0].tolist()):
-                joint.set_drive_velocity_target(velocity)
+        # step's time). pd_joint_pos here has no clipping, normalization or interpolation to skip. The arithmetic
+        # is numpy's on views of the tensors: each torch op on a tiny CPU tensor costs 5-10 µs.
+        target = a[0].numpy()
+        for joint, x in zip(self._px_action_joints, target.tolist()):
+            joint.set_drive_target(x)
+        if self.cfg.velocity_feedforward:
+            previous = self._prev_target[0].numpy()  # shares the tensor's memory: written back below
+            velocity = (target - previous) * self._control_freq
+            for joint, v in zip(self._px_action_joints, velocity.tolist()):
+                joint.set_drive_velocity_target(v)
+            previous[:] = target
         for _ in range(self._sim_steps_per_control):
             self.scene.step()
         self._after_control_step()
@@ -321,7 +327,7 @@ class EgoAeroTrackEnv(BaseEnv):
         """(N,) int frames since the reference's start: the episode's start frame plus the steps taken (unclamped)."""
         if self.gpu_sim_enabled:
             return self._start + self.elapsed_steps.long()
-        return np.array([int(self._start[0]) + int(self.elapsed_steps[0])])
+        return np.array([self._start[0].item() + self._elapsed_steps[0].item()])
 
     def _positions(self, links) -> Any:
         """(N,L,3) link origins, table frame."""

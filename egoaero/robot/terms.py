@@ -113,8 +113,9 @@ class Measured:
 def tracking_errors(ref: Reference, m: Measured) -> tuple[Array, Array, Array]:
     """(N,) object position error (m), object rotation error (rad) and mean fingertip error (m)."""
     f, obj_T = m.frame, m.object_matrix
+    tip_distances = norm(m.keypoints[:, :5] - ref.tips[f])
     return (norm(obj_T[:, :3, 3] - ref.object_pos[f]), rotation_distance(obj_T[:, :3, :3], ref.object_R[f]),
-            norm(m.keypoints[:, :5] - ref.tips[f]).mean(-1))
+            tip_distances.sum(-1) / 5)  # numpy's mean costs 10 µs on a tiny array, sum 2
 
 
 def non_contact_penetration(ref: Reference, m: Measured, keypoint_finger: Array) -> Array:

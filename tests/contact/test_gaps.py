@@ -1,7 +1,7 @@
 import numpy as np
 import trimesh
 
-from egoaero.contact.gaps import finger_gaps, region_gaps
+from egoaero.contact.gaps import batched_signed_distances, finger_gaps, region_gaps
 from egoaero.geometry import se3
 from egoaero.geometry.surface import SurfaceSamples
 from egoaero.hand.skeleton import FINGER_PAD_REGION, FINGERS
@@ -29,3 +29,14 @@ def test_finger_gaps_follow_the_pad_labels():
     verts = np.array([[0.0, 0.0, 0.05 + 0.001 * (k + 1)] for k in range(5)])[None]
     gaps = finger_gaps(verts, np.array([True]), label, np.eye(4)[None], np.array([True]), surface, 0.1)
     np.testing.assert_allclose(gaps[0], 0.001 * np.arange(1, 6), atol=5e-4)
+
+
+def test_batched_signed_distances_leave_non_finite_points_unresolved():
+    """A simulation that blew up hands in NaN keypoints: they are unresolved (+inf, zero normal), not an error."""
+    box = trimesh.creation.box(extents=(0.1, 0.1, 0.1))
+    surface = SurfaceSamples.from_mesh(box, 20000, np.random.default_rng(0))
+    points = np.array([[[0.0, 0.0, 0.06], [np.nan, 0.0, 0.0], [0.0, 0.0, 0.045]]])
+    s, n = batched_signed_distances(points, np.eye(4)[None], surface, 0.02)
+    np.testing.assert_allclose(s[0, [0, 2]], [0.01, -0.005], atol=1e-3)
+    assert s[0, 1] == np.inf and not n[0, 1].any()
+    np.testing.assert_allclose(n[0, 0], [0.0, 0.0, 1.0], atol=1e-6)
