@@ -221,6 +221,9 @@ class EgoAeroTrackEnv(BaseEnv):
         self._tip_links = [links[n] for n in self.hand_spec.tip_links]
         self._keypoint_links = [links[n] for n in list(self.hand_spec.tip_links) + list(self.hand_spec.keypoint_links)]
         self._distal_links = [links[n] for n in self.hand_spec.distal_links]
+        # CPU contact lookup (contact_forces): the physx components of the distal links and of the object
+        self._distal_rows = {link._bodies[0]: i for i, link in enumerate(self._distal_links)}
+        self._object_component = self.obj._bodies[0]
         # the finger of each keypoint row (tips, then the intermediate keypoints), from their MANO joints
         human = list(FINGERTIP_HUMAN) + list(self.hand_spec.keypoint_human)
         self._keypoint_finger = self._native(joint_fingers()[human])
@@ -395,15 +398,19 @@ class EgoAeroTrackEnv(BaseEnv):
             return torch.stack([torch.linalg.norm(self.scene.get_pairwise_contact_forces(link, self.obj), dim=-1)
                                 for link in self._distal_links], dim=1)
         # CPU simulation: one pass over the step's contacts for all five links (ManiSkill's pairwise query walks
-        # the whole contact list once per pair).
-        obj = self.obj._bodies[0].entity
-        row = {link._bodies[0].entity: i for i, link in enumerate(self._distal_links)}
-        impulse = np.zeros((5, 3))
+        # the whole contact list once per pair). The bodies are compared as PhysX components, which the contacts
+        # hold: going through their entities cost 10x the loop (a 16-part object on a table has 16 contacts).
+        obj, row = self._object_component, self._distal_rows
+        hits = []  # (link row, sign, impulse) of every contact point between a distal link and the object
         for contact in self.scene.px.get_contacts():
-            a, b = contact.bodies[0].entity, contact.bodies[1].entity
-            i, sign = (row.get(a), 1.0) if b == obj else ((row.get(b), -1.0) if a == obj else (None, 0.0))
+            a, b = contact.bodies
+            i, sign = (row.get(a), 1.0) if b is obj else ((row.get(b), -1.0) if a is obj else (None, 0.0))
             if i is not None:
-                impulse[i] += sign * np.sum([p.impulse for p in contact.points], axis=0)
+                hits += [(i, sign, p.impulse) for p in contact.points]
+        impulse = np.zeros((5, 3))
+        if hits:  # one scatter-add: numpy calls per contact cost more than the contact loop itself
+            rows, signs, values = zip(*hits)
+            np.add.at(impulse, list(rows), np.asarray(values, float) * np.asarray(signs)[:, None])
         force = np.linalg.norm(impulse, axis=1) / self.scene.px.timestep
         return force[None].astype(np.float32)
 

@@ -150,7 +150,7 @@ def observation_extra(ref: Reference, m: Measured, ahead: Array, residual_state:
             "object_velocity": residual_state["object_velocity"],
             "ref_object": ref.future(ref.object_code, f, ahead),
             "shape_code": xp.broadcast_to(code[None], (N, code.shape[0])),
-            "fingertip_distance": xp.nan_to_num(m.keypoint_distance[:, :5], posinf=near),
+            "fingertip_distance": clip(m.keypoint_distance[:, :5], None, near),  # +inf (far) -> near
             "fingertip_force": m.fingertip_force,
         })
     return obs
@@ -169,7 +169,8 @@ def reward_terms(w: RewardConfig, ref: Reference, m: Measured, action: Array, la
     r_wrist = xp.exp(-w.lambda_p * squared_norm(m.palm_position - ref.wrist_pos[f])
                      - w.lambda_R * rotation_distance(m.palm_rotation, ref.wrist_R[f]) ** 2
                      - w.lambda_v * squared_norm(palm_velocity - ref.wrist_vel[f]))
-    r_finger = xp.exp(-w.lambda_k * squared_norm(m.keypoints - ref.keypoints[f])).mean(-1)
+    per_keypoint = xp.exp(-w.lambda_k * squared_norm(m.keypoints - ref.keypoints[f]))
+    r_finger = per_keypoint.sum(-1) / per_keypoint.shape[-1]  # = mean, without numpy's 10 µs overhead
     r_smooth = xp.exp(-w.lambda_a * squared_norm(action - last_action) - w.lambda_tau * power)
     r_I = w.w_wrist * r_wrist + w.w_finger * r_finger + w.w_smooth * r_smooth
     terms = {"wrist": r_wrist, "finger": r_finger, "smooth": r_smooth, "tracking": r_I}
