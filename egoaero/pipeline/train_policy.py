@@ -71,7 +71,10 @@ def _train(stage: str, ctx: StageContext) -> dict[str, Any]:
     return {"trained": True, "iterations": ppo.iteration, "env_steps": last["steps"],
             "train_seconds": last["seconds"], "steps_per_s": round(last["steps"] / max(last["seconds"], 1e-9), 1),
             "learner_fraction": round(update / max(collect + update, 1e-9), 4),
-            "final_success": last["success"], "final_reward": last["reward"], "bounds": asdict(getattr(cfg, stage).bounds)}
+            "final_success": last["success"], "final_reward": last["reward"],
+            "bounds": asdict(getattr(cfg, stage).bounds),
+            # env steps whose simulation blew up (observation or reward not finite: zeroed, the env reset)
+            "nonfinite_steps": sum(int(r.get("nonfinite", 0)) for r in ppo.curve)}
 
 
 def _train_tracking(ctx: StageContext) -> dict[str, Any]:

@@ -109,12 +109,14 @@ class PPO:
         sums: dict[str, float] = {}
         episodes = {"n": 0, "success": 0.0, "fail": 0.0, "length": 0.0}
         length = torch.zeros(N)
+        nonfinite = 0  # env steps whose observation or reward was not finite (zeroed; the env failed and reset)
         for _ in range(S):
             with torch.no_grad():
                 dist, value = self.model.distribution(obs)
                 action = dist.mean + dist.stddev * self._randn(dist.mean.shape)
                 logp = dist.log_prob(action).sum(-1)
-            step = venv.step(action)
+            step, bad = venv.step(action).finite()
+            nonfinite += bad
             done = step.terminated | step.truncated
             with torch.no_grad():
                 # bootstrap through time-limit truncations only; a terminated episode has no future reward
@@ -147,7 +149,7 @@ class PPO:
         log = {k: v / S for k, v in sums.items()}
         n = max(episodes["n"], 1)
         log.update(episodes=episodes["n"], success=episodes["success"] / n, fail=episodes["fail"] / n,
-                   episode_length=episodes["length"] / n if episodes["n"] else float(S))
+                   episode_length=episodes["length"] / n if episodes["n"] else float(S), nonfinite=nonfinite)
         return batch, log
 
     def advantages(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:

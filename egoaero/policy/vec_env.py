@@ -4,7 +4,7 @@ learner sees the same thing either way: (N,...) torch tensors, episodes reset in
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import gymnasium as gym
@@ -27,6 +27,21 @@ class VecStep:
     terminated: torch.Tensor
     truncated: torch.Tensor
     stats: dict[str, torch.Tensor]
+
+    def finite(self) -> tuple[VecStep, int]:
+        """This step with non-finite observations, rewards and stats set to 0, and how many envs had any. A PhysX
+        blow-up (deep interpenetration) fails its env, which resets; but its last observation and reward would
+        put a NaN into a value target or the return normaliser, and from there into every parameter."""
+        bad = ~(torch.isfinite(self.obs).all(-1) & torch.isfinite(self.final_obs).all(-1)
+                & torch.isfinite(self.reward))
+        if not bool(bad.any()):
+            return self, 0
+
+        def clean(x: torch.Tensor) -> torch.Tensor:
+            return torch.nan_to_num(x, nan=0.0, posinf=0.0, neginf=0.0)
+
+        return replace(self, obs=clean(self.obs), final_obs=clean(self.final_obs), reward=clean(self.reward),
+                       stats={k: clean(v) for k, v in self.stats.items()}), int(bad.sum())
 
 
 class TrainingInfo(gym.Wrapper):
