@@ -3,7 +3,8 @@
 For each task directory (default: the demo runs' build_task/), the replay action is stepped for --steps control
 steps (resetting when an episode ends, as training does) in three settings: no observation and no reward (the
 simulation and the per-step evaluation alone), stage I observations + dense reward, stage II observations + dense
-reward. Reports steps/s, the object's convex part count, and peak RSS.
+reward. Reports steps/s, the milliseconds per step spent in PhysX and in everything else (ours and ManiSkill's
+Python, resets included), the object's convex part count, and peak RSS.
 
     .venv/bin/python bench/env.py [--tasks runs/demo_mug/build_task ...] [--steps 2000] [-o robot.env.key=value]
 """
@@ -36,6 +37,16 @@ def steps_per_second(task: Path, cfg, stage: str, obs_mode: str, reward_mode: st
     for _ in range(20):  # warm-up
         env.step(u.reference_action(u.frame + 1))
     env.reset(seed=1)
+    # PhysX's share, timed around the scene's substeps: this machine's speed drifts by tens of percent over hours,
+    # and the split says whether a change of steps/s is the simulation's or ours.
+    physx, scene_step = [0.0], u.scene.step
+
+    def timed_step() -> None:
+        t = time.perf_counter()
+        scene_step()
+        physx[0] += time.perf_counter() - t
+
+    u.scene.step = timed_step
     resets, t0 = 0, time.perf_counter()
     for n in range(steps):
         _, _, term, trunc, _ = env.step(u.reference_action(u.frame + 1))
@@ -44,7 +55,9 @@ def steps_per_second(task: Path, cfg, stage: str, obs_mode: str, reward_mode: st
             resets += 1
     dt = time.perf_counter() - t0
     env.close()
-    return {"steps_per_s": round(steps / dt, 1), "resets": resets}
+    return {"steps_per_s": round(steps / dt, 1), "resets": resets,
+            "physx_ms_per_step": round(physx[0] / steps * 1e3, 3),
+            "other_ms_per_step": round((dt - physx[0]) / steps * 1e3, 3)}
 
 
 def main() -> None:
