@@ -126,11 +126,16 @@ def batched_signed_distances(points: np.ndarray, object_poses: np.ndarray, surfa
     # and cost a third of a contact optimization.
     local = (np.asarray(points, float) - q[:, None]) @ R
     # A non-finite point (a simulation that blew up, a pose that is NaN) is unresolved, not a query error.
-    finite = np.isfinite(local.reshape(-1, 3)).all(axis=1)
+    queried = np.isfinite(local.reshape(-1, 3)).all(axis=1)
+    if np.isfinite(max_distance):
+        # Nor is a query needed for a point farther than max_distance from the samples' bounding ball (no sample
+        # can be in reach): a hand away from the object costs one norm instead of the k-d tree's ~50 µs per call.
+        centre, radius = surface.bounding_sphere
+        queried &= np.linalg.norm(local.reshape(-1, 3) - centre, axis=1) <= radius + max_distance
     dist, index = np.full(F * M, np.inf), np.zeros(F * M, int)
-    if finite.any():
-        dist[finite], index[finite] = surface.tree.query(local.reshape(-1, 3)[finite], distance_upper_bound=max_distance,
-                                                         workers=workers)
+    if queried.any():
+        dist[queried], index[queried] = surface.tree.query(local.reshape(-1, 3)[queried],
+                                                           distance_upper_bound=max_distance, workers=workers)
     found = np.isfinite(dist)
     index = np.where(found, index, 0)
     n_local = surface.normals[index] * found[:, None]

@@ -8,6 +8,7 @@ watertight mesh, which is what makes the signed distance positive outside.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from typing import NamedTuple
 
 import numpy as np
@@ -62,6 +63,12 @@ class SurfaceSamples:
 
     def __len__(self) -> int:
         return int(self.points.shape[0])
+
+    @cached_property
+    def bounding_sphere(self) -> tuple[np.ndarray, float]:
+        """(3,) centre (the samples' mean) and radius, metres, of a ball holding every sample."""
+        centre = self.points.mean(axis=0)
+        return centre, float(np.linalg.norm(self.points - centre, axis=1).max())
 
     def nearest(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Nearest surface sample of each query point.

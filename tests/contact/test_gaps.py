@@ -40,3 +40,22 @@ def test_batched_signed_distances_leave_non_finite_points_unresolved():
     np.testing.assert_allclose(s[0, [0, 2]], [0.01, -0.005], atol=1e-3)
     assert s[0, 1] == np.inf and not n[0, 1].any()
     np.testing.assert_allclose(n[0, 0], [0.0, 0.0, 1.0], atol=1e-6)
+
+
+def test_batched_signed_distances_skip_points_out_of_reach_with_the_same_result():
+    """Points beyond max_distance of the samples' bounding ball are not queried; in reach or not, the distances are
+    those of a query of every point."""
+    box = trimesh.creation.box(extents=(0.1, 0.1, 0.1))
+    surface = SurfaceSamples.from_mesh(box, 5000, np.random.default_rng(0))
+    rng = np.random.default_rng(1)
+    points = rng.uniform(-0.25, 0.25, (3, 40, 3))
+    poses = np.stack([se3.make_pose(np.eye(3), np.array([0.02 * k, 0.0, 0.0])) for k in range(3)])
+    s, n = batched_signed_distances(points, poses, surface, 0.03)
+    local = points - poses[:, None, :3, 3]
+    d, i = surface.tree.query(local.reshape(-1, 3), distance_upper_bound=0.03)
+    far = ~np.isfinite(d.reshape(3, 40))
+    assert far.any() and (~far).any()
+    assert np.all(np.isinf(s[far])) and not n[far].any()
+    expected = np.einsum("ij,ij->i", local.reshape(-1, 3)[~far.ravel()] - surface.points[i[~far.ravel()]],
+                         surface.normals[i[~far.ravel()]])
+    np.testing.assert_allclose(s[~far], expected, atol=1e-12)
