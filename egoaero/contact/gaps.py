@@ -125,21 +125,22 @@ def batched_signed_distances(points: np.ndarray, object_poses: np.ndarray, surfa
     # Object frame: R^T (x - q), per frame; as row vectors (x - q) R. Batched matmul: einsum does not use BLAS here
     # and cost a third of a contact optimization.
     local = (np.asarray(points, float) - q[:, None]) @ R
+    flat = local.reshape(-1, 3)
     # A non-finite point (a simulation that blew up, a pose that is NaN) is unresolved, not a query error.
-    queried = np.isfinite(local.reshape(-1, 3)).all(axis=1)
+    queried = np.isfinite(flat).all(axis=1)
     if np.isfinite(max_distance):
         # Nor is a query needed for a point farther than max_distance from the samples' bounding ball (no sample
         # can be in reach): a hand away from the object costs one norm instead of the k-d tree's ~50 µs per call.
         centre, radius = surface.bounding_sphere
-        queried &= np.linalg.norm(local.reshape(-1, 3) - centre, axis=1) <= radius + max_distance
+        queried &= np.linalg.norm(flat - centre, axis=1) <= radius + max_distance
     dist, index = np.full(F * M, np.inf), np.zeros(F * M, int)
     if queried.any():
-        dist[queried], index[queried] = surface.tree.query(local.reshape(-1, 3)[queried],
-                                                           distance_upper_bound=max_distance, workers=workers)
+        dist[queried], index[queried] = surface.tree.query(flat[queried], distance_upper_bound=max_distance,
+                                                           workers=workers)
     found = np.isfinite(dist)
     index = np.where(found, index, 0)
     n_local = surface.normals[index] * found[:, None]
-    s = np.einsum("ij,ij->i", local.reshape(-1, 3) - surface.points[index], n_local)
+    s = np.einsum("ij,ij->i", flat - surface.points[index], n_local)
     s = np.where(found, s, np.inf).reshape(F, M)
     Rt = R.transpose(0, 2, 1)
     normal = n_local.reshape(F, M, 3) @ Rt

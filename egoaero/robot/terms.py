@@ -53,6 +53,11 @@ def squared_norm(x: Array) -> Array:
     return (x * x).sum(-1)
 
 
+def mean_last(x: Array) -> Array:
+    """(...) mean over the last axis, as a sum: numpy's mean costs 10 µs on a tiny array, its sum 2."""
+    return x.sum(-1) / x.shape[-1]
+
+
 def norm(x: Array) -> Array:
     """(...) Euclidean norm over the last axis."""
     return xp_of(x).sqrt(squared_norm(x))
@@ -113,9 +118,8 @@ class Measured:
 def tracking_errors(ref: Reference, m: Measured) -> tuple[Array, Array, Array]:
     """(N,) object position error (m), object rotation error (rad) and mean fingertip error (m)."""
     f, obj_T = m.frame, m.object_matrix
-    tip_distances = norm(m.keypoints[:, :5] - ref.tips[f])
     return (norm(obj_T[:, :3, 3] - ref.object_pos[f]), rotation_distance(obj_T[:, :3, :3], ref.object_R[f]),
-            tip_distances.sum(-1) / 5)  # numpy's mean costs 10 µs on a tiny array, sum 2
+            mean_last(norm(m.keypoints[:, :5] - ref.tips[f])))
 
 
 def non_contact_penetration(ref: Reference, m: Measured, keypoint_finger: Array) -> Array:
@@ -169,8 +173,7 @@ def reward_terms(w: RewardConfig, ref: Reference, m: Measured, action: Array, la
     r_wrist = xp.exp(-w.lambda_p * squared_norm(m.palm_position - ref.wrist_pos[f])
                      - w.lambda_R * rotation_distance(m.palm_rotation, ref.wrist_R[f]) ** 2
                      - w.lambda_v * squared_norm(palm_velocity - ref.wrist_vel[f]))
-    per_keypoint = xp.exp(-w.lambda_k * squared_norm(m.keypoints - ref.keypoints[f]))
-    r_finger = per_keypoint.sum(-1) / per_keypoint.shape[-1]  # = mean, without numpy's 10 µs overhead
+    r_finger = mean_last(xp.exp(-w.lambda_k * squared_norm(m.keypoints - ref.keypoints[f])))
     r_smooth = xp.exp(-w.lambda_a * squared_norm(action - last_action) - w.lambda_tau * power)
     r_I = w.w_wrist * r_wrist + w.w_finger * r_finger + w.w_smooth * r_smooth
     terms = {"wrist": r_wrist, "finger": r_finger, "smooth": r_smooth, "tracking": r_I}
