@@ -3,7 +3,10 @@
 For each task directory (default: the demo runs' build_task/), the replay action is stepped for --steps control
 steps (resetting when an episode ends, as training does) in three settings: no observation and no reward (the
 simulation and the per-step evaluation alone), stage I observations + dense reward, stage II observations + dense
-reward. Reports steps/s, the milliseconds per step spent in PhysX and in everything else (ours and ManiSkill's
+reward; and a "raw_maniskill" reference: the same scene (table, object parts, hand, physics settings) stepped by
+ManiSkill's own code alone (its pd_joint_pos controller, no evaluation, no observation, no reward), which is what
+"raw ManiSkill with the same hand" means in issue 7. This machine's speed drifts by tens of percent over hours, so
+the reference runs in the same process and hour as the task's settings. Reports steps/s, the milliseconds per step spent in PhysX and in everything else (ours and ManiSkill's
 Python, resets included), the object's convex part count, and peak RSS.
 
     .venv/bin/python bench/env.py [--tasks runs/demo_mug/build_task ...] [--steps 2000] [-o robot.env.key=value]
@@ -24,14 +27,32 @@ sys.path.insert(0, str(ROOT))
 from egoaero.config import build_section, compose  # noqa: E402
 from egoaero.robot.config import RobotConfig  # noqa: E402
 
-SETTINGS = (("bare", "tracking", "none", "none"), ("stage_I", "tracking", "state", "dense"),
-            ("stage_II", "residual", "state", "dense"))
+SETTINGS = (("raw_maniskill", "tracking", "none", "none"), ("bare", "tracking", "none", "none"),
+            ("stage_I", "tracking", "state", "dense"), ("stage_II", "residual", "state", "dense"))
 
 
-def steps_per_second(task: Path, cfg, stage: str, obs_mode: str, reward_mode: str, steps: int) -> dict:
+def _raw_env(task: Path, cfg):
+    """EgoAeroTrack-v1's scene with ManiSkill's step: BaseEnv's action path and an empty evaluation."""
+    from mani_skill.envs.sapien_env import BaseEnv
+
+    from egoaero.robot.env import EgoAeroTrackEnv
+
+    class RawManiSkill(EgoAeroTrackEnv):
+        def _step_action(self, action):
+            return BaseEnv._step_action(self, action)
+
+        def evaluate(self):
+            return {}
+
+    return RawManiSkill(task_dir=str(task), stage="tracking", config=cfg, obs_mode="none", reward_mode="none",
+                        render_backend="none", control_mode="pd_joint_pos")
+
+
+def steps_per_second(task: Path, cfg, stage: str, obs_mode: str, reward_mode: str, steps: int,
+                     raw: bool = False) -> dict:
     from egoaero.robot.env import make_env
 
-    env = make_env(task, cfg, stage=stage, obs_mode=obs_mode, reward_mode=reward_mode)
+    env = _raw_env(task, cfg) if raw else make_env(task, cfg, stage=stage, obs_mode=obs_mode, reward_mode=reward_mode)
     u = env.unwrapped
     env.reset(seed=0)
     for _ in range(20):  # warm-up
@@ -50,7 +71,8 @@ def steps_per_second(task: Path, cfg, stage: str, obs_mode: str, reward_mode: st
     resets, t0 = 0, time.perf_counter()
     for n in range(steps):
         _, _, term, trunc, _ = env.step(u.reference_action(u.frame + 1))
-        if bool(term.any() or trunc.any()):
+        # the raw env has no success flag: it resets where the task's would, at the clip's end
+        if bool(term.any() or trunc.any()) or (raw and int(u.frame[0]) >= u.ref.T - 1):
             env.reset(seed=n)
             resets += 1
     dt = time.perf_counter() - t0
@@ -73,7 +95,7 @@ def main() -> None:
         header = json.loads((task / "task.json").read_text())
         row = {"task": str(task), "convex_parts": len(header["object"]["collision"]), "fps": header["fps"]}
         for name, stage, obs, rew in SETTINGS:
-            row[name] = steps_per_second(task, cfg, stage, obs, rew, args.steps)
+            row[name] = steps_per_second(task, cfg, stage, obs, rew, args.steps, raw=name == "raw_maniskill")
         rows.append(row)
     out = {"bench": "env", "sim_backend": cfg.sim_backend, "substeps": cfg.substeps, "steps": args.steps,
            "mean_steps_per_s": {name: round(sum(r[name]["steps_per_s"] for r in rows) / len(rows), 1)
