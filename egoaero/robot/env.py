@@ -452,7 +452,31 @@ class EgoAeroTrackEnv(BaseEnv):
         if self.stage == "residual":
             state = {"object_velocity": self._measured.object_velocity, "shape_code": self._shape_code}
         obs = observation_extra(self._ref, self._measured, self._ahead, state, _NEAR)
+        if self._flat_on_cpu:
+            return obs  # numpy until _flatten_raw_obs makes the one flat tensor
         return {k: _torch(v) for k, v in obs.items()}
+
+    @property
+    def _flat_on_cpu(self) -> bool:
+        return not self.gpu_sim_enabled and self._obs_mode == "state"
+
+    def _flatten_raw_obs(self, obs: Any):
+        if not self._flat_on_cpu:
+            return super()._flatten_raw_obs(obs)
+        # The vector ManiSkill's flatten_state_dict makes (every leaf (N,-1), in insertion order: agent, extra) in
+        # one numpy concatenate and one hand-off to torch; it made a tensor per leaf and hstacked them (50 µs of a
+        # stage II step).
+        leaves: list[np.ndarray] = []
+
+        def walk(node: dict) -> None:
+            for v in node.values():
+                if isinstance(v, dict):
+                    walk(v)
+                else:
+                    leaves.append((v.numpy() if isinstance(v, torch.Tensor) else v).reshape(self.num_envs, -1))
+
+        walk(obs)
+        return torch.from_numpy(np.concatenate(leaves, axis=1, dtype=np.float32))
 
     # --- reward --------------------------------------------------------------------------------------------------
     def reward_terms(self, action: torch.Tensor, info: dict) -> dict[str, torch.Tensor]:

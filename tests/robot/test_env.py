@@ -130,3 +130,27 @@ def test_the_cpu_drive_path_sets_the_targets_maniskills_controller_would(task):
     ref = torch.cat([j.drive_target.reshape(-1) for j in joints])
     np.testing.assert_allclose(fast.numpy(), ref.numpy(), atol=1e-6)
     env.close()
+
+
+@pytest.mark.parametrize("stage", ["tracking", "residual"])
+def test_the_cpu_flat_observation_is_maniskills_flattened_state(task, stage):
+    """On CPU the observation's entries stay numpy until one concatenate: the vector is exactly the one ManiSkill's
+    flatten_state_dict makes of the same entries as tensors, and obs_mode=state_dict still gives tensors."""
+    from mani_skill.utils.common import flatten_state_dict
+
+    env = _env(task, stage=stage)
+    u = env.unwrapped
+    obs, info = env.reset(seed=0)
+    for _ in range(3):
+        obs, _, _, _, info = env.step(u.reference_action(u.frame + 1))
+    raw = u.get_obs(info, unflattened=True)
+    assert any(isinstance(v, np.ndarray) for v in raw["extra"].values())
+    as_tensors = {"agent": raw["agent"], "extra": {k: torch.from_numpy(np.array(v)) for k, v in raw["extra"].items()}}
+    assert obs.dtype == torch.float32 and torch.equal(obs, flatten_state_dict(as_tensors, use_torch=True))
+    first, _ = env.reset(seed=0)
+    env.close()
+    named = _env(task, stage=stage, obs_mode="state_dict")
+    state, _ = named.reset(seed=0)
+    assert all(isinstance(v, torch.Tensor) for v in state["extra"].values())
+    assert torch.equal(flatten_state_dict(state, use_torch=True), first)
+    named.close()
