@@ -273,6 +273,7 @@ tracker:
     convergence: 0.0001
     model_voxel: 0.003
     normal_radius: 0.003
+    pca_normal_radius: 0.01
     max_normal_angle: 30.0
     max_model_points: 20000
     model_rebuild_every: 1

@@ -1,6 +1,6 @@
 # Stage track_object: asset-free 6-DoF object tracking (paper: coarse pose initialisation + keyframe memory-pool
 # pose optimisation). Units: metres unless a key says mm/px/deg. Every key is required (egoaero.config.build).
-method: memory_pool        # memory_pool | frame_to_frame | icp (the baselines it is measured against)
+method: memory_pool        # memory_pool | frame_to_frame | icp | icp_open3d (the baselines it is measured against)
 memory_neighbours: 2       # E_geo also between each memory frame and its 2 nearest-view memory frames
 ego_motion: true           # the motion prior holds a still object still in the world (stage ego_motion's camera)
 fill_gaps: true            # offline: poses for hidden stretches between tracked frames, status INTERPOLATED
@@ -116,6 +116,7 @@ icp:                       # the point-to-plane ICP baseline (tracker.method=icp
   convergence: 0.0001
   model_voxel: 0.003
   normal_radius: 0.003
+  pca_normal_radius: 0.01  # icp_open3d (the issue's Open3D peer, optional: pip install open3d): PCA normal radius
   max_normal_angle: 30.0
   max_model_points: 20000
   model_rebuild_every: 1

@@ -55,6 +55,7 @@ class IcpConfig:
     convergence: float = 1e-4           # metres: stop when a step moves the observed points less than this (RMS)
     model_voxel: float = 0.003          # metres: the model keeps one point per voxel of this size
     normal_radius: float = 0.003        # metres: half-baseline of the smoothed normals (see frame_surface)
+    pca_normal_radius: float = 0.01     # metres: icp_open3d's PCA normal neighbourhood (model and frame clouds)
     max_normal_angle: float = 30.0      # degrees: pairs whose normals differ more are not matched (180 = off)
     max_model_points: int = 20000       # the model stops growing here (bounded memory and KD-tree cost)
     model_rebuild_every: int = 1        # frames: rebuild the KD-tree at most this often while the model grows
@@ -65,7 +66,7 @@ class IcpConfig:
 
     def __post_init__(self) -> None:
         RobustKernel(self.kernel, self.kernel_scale)  # raises ValueError on an unknown name or bad scale
-        for name in ("max_correspondence", "convergence", "model_voxel", "normal_radius"):
+        for name in ("max_correspondence", "convergence", "model_voxel", "normal_radius", "pca_normal_radius"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
                 raise ValueError(f"IcpConfig.{name} must be a positive number, got {value!r}")
@@ -262,6 +263,37 @@ def _orthonormal(T: np.ndarray) -> np.ndarray:
     return T
 
 
+class ConstantVelocity:
+    """The ICP baselines' motion prior: the last two accepted object(canonical)-to-camera poses and the
+    constant-velocity prediction from them."""
+
+    def __init__(self) -> None:
+        self.history: list[tuple[int, np.ndarray]] = []  # (frame index, (4,4) pose); [-1] is the newest
+
+    @property
+    def last(self) -> np.ndarray | None:
+        return self.history[-1][1].copy() if self.history else None
+
+    def accept(self, index: int, T: np.ndarray) -> np.ndarray:
+        """Record frame `index`'s accepted pose; returns it orthonormalized."""
+        T = _orthonormal(T)
+        self.history = [*self.history[-1:], (index, T)]
+        return T
+
+    def predict(self, index: int) -> np.ndarray:
+        """(4,4) predicted pose of frame `index`.
+
+        Constant velocity on the left (camera frame): the last step ``delta = T_{t-1} T_{t-2}^-1`` maps the
+        object's camera-frame pose at t-2 to t-1, so repeating it gives ``delta T_{t-1}``. Only when the last two
+        accepted frames are t-1 and t-2: after a lost or rejected frame the step is unknown and the prediction is
+        the last pose (zero velocity); the baselines do not re-localize.
+        """
+        i1, T1 = self.history[-1]
+        if len(self.history) >= 2 and i1 == index - 1 and self.history[-2][0] == index - 2:
+            return _orthonormal((T1 @ se3.inverse(self.history[-2][1])) @ T1)
+        return T1.copy()
+
+
 class IcpTracker:
     """Frame-to-model point-to-plane ICP with constant-velocity prediction.
 
@@ -277,8 +309,7 @@ class IcpTracker:
         self._tree_size = 0              # model points the KD-tree indexes (a prefix of the model)
         self._frames_since_rebuild = 0
         self._cos_normal = float(np.cos(np.deg2rad(cfg.max_normal_angle)))
-        # Last accepted poses as (frame index, (4,4) object-to-camera); [-1] is the newest.
-        self._history: list[tuple[int, np.ndarray]] = []
+        self.motion = ConstantVelocity()
 
     @property
     def initialized(self) -> bool:
@@ -287,7 +318,7 @@ class IcpTracker:
     @property
     def pose(self) -> np.ndarray | None:
         """(4,4) last accepted object(canonical)-to-camera pose, or None before initialization."""
-        return self._history[-1][1].copy() if self._history else None
+        return self.motion.last
 
     def track(self, obs: ObjectObservation) -> FrameResult:
         """Estimate frame `obs.index`'s object(canonical)-to-camera pose.
@@ -303,31 +334,16 @@ class IcpTracker:
             T = canonical_pose(obs)
             self._accept(obs.index, T, surface)
             return FrameResult(T.copy(), TrackStatus.INITIALIZED, 0.0, 1.0, 1.0)
-        fit = self.align(obs.sampled_points(), self._predict(obs.index), surface.sample_normals)
+        fit = self.align(obs.sampled_points(), self.motion.predict(obs.index), surface.sample_normals)
         if not np.isfinite(fit.inlier_ratio) or fit.inlier_ratio < cfg.min_inlier_ratio:
             return FrameResult(None, TrackStatus.REJECTED, fit.residual_mm, fit.inlier_ratio, 0.0)
         self._accept(obs.index, fit.pose, surface)
         return FrameResult(fit.pose.copy(), TrackStatus.TRACKED, fit.residual_mm, fit.inlier_ratio,
                            fit.inlier_ratio)
 
-    def _predict(self, index: int) -> np.ndarray:
-        """(4,4) predicted object-to-camera pose of frame `index`.
-
-        Constant velocity on the left (camera frame): the last step ``delta = T_{t-1} T_{t-2}^-1`` maps the
-        object's camera-frame pose at t-2 to t-1, so repeating it gives ``delta T_{t-1}``. Only when the last two
-        accepted frames are t-1 and t-2: after a lost or rejected frame the step is unknown and the prediction is
-        the last pose (zero velocity); this baseline does not re-localize.
-        """
-        i1, T1 = self._history[-1]
-        if len(self._history) >= 2 and i1 == index - 1 and self._history[-2][0] == index - 2:
-            T2 = self._history[-2][1]
-            return _orthonormal((T1 @ se3.inverse(T2)) @ T1)
-        return T1.copy()
-
     def _accept(self, index: int, T: np.ndarray, surface: FrameSurface) -> None:
         """Record the accepted pose of frame `index` and grow the model with the frame's surface."""
-        T = _orthonormal(T)
-        self._history = [*self._history[-1:], (index, T)]
+        T = self.motion.accept(index, T)
         R, t = T[:3, :3], T[:3, 3]
         # Row-vector form of T^-1 p = R^T (p - t) and R^T n.
         self.model.add((surface.points - t) @ R, surface.normals @ R)

@@ -21,6 +21,7 @@ from egoaero.object.coarse import CoarseConfig, CoarseEstimate, FeatureMatcher, 
 from egoaero.object.gaps import GapConfig
 from egoaero.object.hand_prior import HandMotionPrior, HandPriorConfig
 from egoaero.object.icp import IcpConfig, IcpTracker
+from egoaero.object.icp_open3d import Open3dIcpTracker
 from egoaero.object.memory_pool import Keyframe, MemoryPool, MemoryPoolConfig, view_direction
 from egoaero.object.motion import HeadMotion, pose_jump
 from egoaero.object.observation import ObjectObservation, ObservationConfig, canonical_pose, even_stride
@@ -30,7 +31,7 @@ from egoaero.object.result import FrameResult, TrackStatus
 from egoaero.object.tsdf import TSDFVolume
 
 # "gt" is no tracker: the oracle object poses of gt/ (the paper's "with object CAD" row, egoaero.pipeline.track_object)
-METHODS = ("memory_pool", "frame_to_frame", "icp", "gt")
+METHODS = ("memory_pool", "frame_to_frame", "icp", "icp_open3d", "gt")
 
 
 @dataclass(frozen=True)
@@ -660,10 +661,11 @@ class MemoryPoolTracker:
 
 
 class IcpBaseline:
-    """Baseline: point-to-plane ICP frame-to-model (egoaero.object.icp) behind the same interface."""
+    """Baseline: point-to-plane ICP frame-to-model behind the same interface: egoaero.object.icp (`icp`) or the
+    Open3D reference implementation (`icp_open3d`, optional package; refused at start without it)."""
 
     def __init__(self, cfg: TrackerConfig) -> None:
-        self._icp = IcpTracker(cfg.icp)
+        self._icp = Open3dIcpTracker(cfg.icp) if cfg.method == "icp_open3d" else IcpTracker(cfg.icp)
 
     def track(self, obs: ObjectObservation) -> FrameResult:
         return self._icp.track(obs)
