@@ -6,8 +6,9 @@ simulation and the per-step evaluation alone), stage I observations + dense rewa
 reward; and a "raw_maniskill" reference: the same scene (table, object parts, hand, physics settings) stepped by
 ManiSkill's own code alone (its pd_joint_pos controller, no evaluation, no observation, no reward), which is what
 "raw ManiSkill with the same hand" means in issue 7. This machine's speed drifts by tens of percent over hours, so
-the reference runs in the same process and hour as the task's settings. Reports steps/s, the milliseconds per step spent in PhysX and in everything else (ours and ManiSkill's
-Python, resets included), the object's convex part count, and peak RSS.
+the reference runs in the same process and hour as the task's settings. Reports steps/s, the milliseconds per step
+spent in PhysX and in everything else (ours and ManiSkill's Python, resets included), the object's convex part
+count, and peak RSS.
 
     .venv/bin/python bench/env.py [--tasks runs/demo_mug/build_task ...] [--steps 2000] [-o robot.env.key=value]
 """

@@ -1,11 +1,12 @@
-"""The ICP peer as issue 3 names it, on Open3D (`tracker.method=icp_open3d`; optional: `pip install open3d`).
+"""The ICP peer as issue 3 names it, on Open3D (`tracker.method=icp_open3d`, the optional extra `.[open3d]`).
 
 Point-to-plane ICP frame-to-model with Open3D's `registration_icp`: every frame's object points (all valid pixels,
 voxel-downsampled) are aligned to one accumulated model (canonical frame) from a constant-velocity prediction, with
 plain nearest-neighbour pairs within `max_correspondence` and no robust weights; accepted frames grow the model,
 whose normals are re-estimated by PCA. No features, no memory, no re-localization. egoaero's own `icp`
-(egoaero.object.icp) is the same loop with a normal-agreement gate and robust weights; this one is the reference
-implementation the published ICP figures come from, so the two can be compared on the same frames.
+(egoaero.object.icp) is the same loop on the observation's point sample, with image-space normals, a
+normal-agreement gate and robust weights; this one is the library implementation issue 3's ICP figures name, run on
+the same observations so the two can be compared frame for frame.
 
 Frames: poses are object(canonical)-to-camera; the canonical frame is `canonical_pose` of the first usable frame.
 """
