@@ -27,13 +27,17 @@ sys.path.insert(0, str(ROOT))
 
 from egoaero.config import build_section, compose  # noqa: E402
 from egoaero.robot.config import RobotConfig  # noqa: E402
+from egoaero.robot.env import make_env  # noqa: E402
 
-SETTINGS = (("raw_maniskill", "tracking", "none", "none"), ("bare", "tracking", "none", "none"),
+RAW = "raw_maniskill"
+SETTINGS = ((RAW, "tracking", "none", "none"), ("bare", "tracking", "none", "none"),
             ("stage_I", "tracking", "state", "dense"), ("stage_II", "residual", "state", "dense"))
 
 
-def _raw_env(task: Path, cfg):
-    """EgoAeroTrack-v1's scene with ManiSkill's step: BaseEnv's action path and an empty evaluation."""
+def _raw_env(task: Path, cfg, stage: str, **kwargs):
+    """EgoAeroTrack-v1's scene with ManiSkill's step: BaseEnv's action path, and an evaluation that only ends the
+    episode at the clip's end (where the task's success would), so both reset alike."""
+    import torch
     from mani_skill.envs.sapien_env import BaseEnv
 
     from egoaero.robot.env import EgoAeroTrackEnv
@@ -43,17 +47,14 @@ def _raw_env(task: Path, cfg):
             return BaseEnv._step_action(self, action)
 
         def evaluate(self):
-            return {}
+            return {"success": torch.as_tensor(self._episode_index() >= self.ref.T - 1)}
 
-    return RawManiSkill(task_dir=str(task), stage="tracking", config=cfg, obs_mode="none", reward_mode="none",
-                        render_backend="none", control_mode="pd_joint_pos")
+    return RawManiSkill(task_dir=str(task), stage=stage, config=cfg, render_backend="none",
+                        control_mode="pd_joint_pos", **kwargs)
 
 
-def steps_per_second(task: Path, cfg, stage: str, obs_mode: str, reward_mode: str, steps: int,
-                     raw: bool = False) -> dict:
-    from egoaero.robot.env import make_env
-
-    env = _raw_env(task, cfg) if raw else make_env(task, cfg, stage=stage, obs_mode=obs_mode, reward_mode=reward_mode)
+def steps_per_second(env, steps: int) -> dict:
+    """Steps/s of `env` replaying its reference for `steps` control steps, and the PhysX / other split."""
     u = env.unwrapped
     env.reset(seed=0)
     for _ in range(20):  # warm-up
@@ -72,8 +73,7 @@ def steps_per_second(task: Path, cfg, stage: str, obs_mode: str, reward_mode: st
     resets, t0 = 0, time.perf_counter()
     for n in range(steps):
         _, _, term, trunc, _ = env.step(u.reference_action(u.frame + 1))
-        # the raw env has no success flag: it resets where the task's would, at the clip's end
-        if bool(term.any() or trunc.any()) or (raw and int(u.frame[0]) >= u.ref.T - 1):
+        if bool(term.any() or trunc.any()):
             env.reset(seed=n)
             resets += 1
     dt = time.perf_counter() - t0
@@ -96,7 +96,8 @@ def main() -> None:
         header = json.loads((task / "task.json").read_text())
         row = {"task": str(task), "convex_parts": len(header["object"]["collision"]), "fps": header["fps"]}
         for name, stage, obs, rew in SETTINGS:
-            row[name] = steps_per_second(task, cfg, stage, obs, rew, args.steps, raw=name == "raw_maniskill")
+            make = _raw_env if name == RAW else make_env
+            row[name] = steps_per_second(make(task, cfg, stage=stage, obs_mode=obs, reward_mode=rew), args.steps)
         rows.append(row)
     out = {"bench": "env", "sim_backend": cfg.sim_backend, "substeps": cfg.substeps, "steps": args.steps,
            "mean_steps_per_s": {name: round(sum(r[name]["steps_per_s"] for r in rows) / len(rows), 1)
