@@ -274,11 +274,11 @@ tracker:
     model_voxel: 0.003
     normal_radius: 0.003
     pca_normal_radius: 0.01
-    max_normal_angle: 30.0
+    max_normal_angle: 180.0
     max_model_points: 20000
     model_rebuild_every: 1
     min_points: 50
-    kernel: huber
+    kernel: l2
     kernel_scale: 0.005
     min_inlier_ratio: 0.3
 recon:

@@ -110,17 +110,18 @@ hand_prior:                # a grasped object follows the palm (stage hand's cor
   carried_ratio: 0.35      # ... or within this share of how far the palm carried it (world frame)
   release_after: 2         # consecutive failed carry tests that end a carry
   min_motion_mm: 10.0      # the palm must carry the object's origin this far over the window
-icp:                       # the point-to-plane ICP baseline (tracker.method=icp)
-  max_correspondence: 0.015
+icp:                       # the point-to-plane ICP baselines (tracker.method=icp, and icp_open3d on Open3D: the
+                           # optional extra, pip install open3d): the plain peer, frame-to-model
+  max_correspondence: 0.015  # nearest-neighbour pairs within 15 mm
   iterations: 20
   convergence: 0.0001
-  model_voxel: 0.003
-  normal_radius: 0.003
-  pca_normal_radius: 0.01  # icp_open3d (the issue's Open3D peer, optional: pip install open3d): PCA normal radius
-  max_normal_angle: 30.0
+  model_voxel: 0.003       # the frame's surface and the model: one point per 3 mm voxel
+  normal_radius: 0.003     # the frame's image-space normals (orient the model's PCA normals; the optional gate)
+  pca_normal_radius: 0.01  # the model's PCA normals (icp_open3d: both clouds')
+  max_normal_angle: 180.0  # 180: no normal gate (the plain peer); e.g. 30 for a KinectFusion-style gate
   max_model_points: 20000
   model_rebuild_every: 1
   min_points: 50
-  kernel: huber
+  kernel: l2               # l2: no robust weights (the plain peer); huber | cauchy | tukey with kernel_scale
   kernel_scale: 0.005
   min_inlier_ratio: 0.3

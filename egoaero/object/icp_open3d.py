@@ -4,9 +4,9 @@ Point-to-plane ICP frame-to-model with Open3D's `registration_icp`: every frame'
 voxel-downsampled) are aligned to one accumulated model (canonical frame) from a constant-velocity prediction, with
 plain nearest-neighbour pairs within `max_correspondence` and no robust weights; accepted frames grow the model,
 whose normals are re-estimated by PCA. No features, no memory, no re-localization. egoaero's own `icp`
-(egoaero.object.icp) is the same loop on the observation's point sample, with image-space normals, a
-normal-agreement gate and robust weights; this one is the library implementation issue 3's ICP figures name, run on
-the same observations so the two can be compared frame for frame.
+(egoaero.object.icp) is the same peer in numpy (with the frame's image-space normals only orienting the model's
+PCA normals, and the model keeping the first point per voxel where Open3D re-averages it); this one is the library
+implementation issue 3's ICP figures name, run on the same observations so the two can be compared frame for frame.
 
 Frames: poses are object(canonical)-to-camera; the canonical frame is `canonical_pose` of the first usable frame.
 """

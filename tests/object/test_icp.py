@@ -110,13 +110,15 @@ def test_unmatched_frame_is_rejected_without_moving_the_pose(sequence):
     np.testing.assert_array_equal(tracker.pose, before)
 
 
-def test_tracks_noisy_depth_through_a_partly_occluding_hand():
+def test_the_normal_gate_tracks_noisy_depth_through_a_partly_occluding_hand():
+    """The KinectFusion-style option (a 30 deg normal gate): the plain peer's default, without it, lets the model's
+    border at the hand pull on the frame (4.7 deg here)."""
     poses = motion_poses(15)
     hand = HandRect(213, 258, 245, 330)  # covers a band across the object's middle in the first frames
     observations = [render_observation(T, i, hand=hand if i % 3 == 0 else None, depth_noise=0.001, seed=5)
                     for i, T in enumerate(poses)]
     assert observations[0].hand_occlusion > 0.1
-    tracker = IcpTracker(IcpConfig())
+    tracker = IcpTracker(IcpConfig(max_normal_angle=30.0))
     results = [tracker.track(o) for o in observations]
     assert all(r.status.observed for r in results)
     for t, r in enumerate(results):
@@ -147,3 +149,28 @@ def test_config_rejects_bad_values():
         IcpConfig(max_correspondence=0.0)
     with pytest.raises(ValueError, match="min_inlier_ratio"):
         IcpConfig(min_inlier_ratio=1.5)
+
+
+def test_pca_normals_fit_the_accumulated_points_and_keep_the_given_orientation():
+    from scipy.spatial import cKDTree
+
+    from egoaero.object.icp import pca_normals
+
+    rng = np.random.default_rng(0)
+    sphere = rng.normal(size=(2000, 3))
+    sphere = 0.05 * sphere / np.linalg.norm(sphere, axis=1, keepdims=True)
+    radial = sphere / 0.05
+    # Orientation hints off by up to ~40 deg (as a single view's normals are): the fit replaces them, keeps their side.
+    hints = radial + rng.normal(0, 0.3, radial.shape)
+    hints /= np.linalg.norm(hints, axis=1, keepdims=True)
+    inward = -hints
+    normals = pca_normals(sphere, cKDTree(sphere), 0.01, inward)
+    np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0, atol=1e-9)
+    cos = np.abs(np.einsum("na,na->n", normals, radial))
+    assert np.median(cos) > 0.995 and cos.min() > 0.95  # radial ...
+    assert (np.einsum("na,na->n", normals, inward) > 0).all()  # ... on the hints' side
+    assert np.median(np.abs(np.einsum("na,na->n", hints, radial))) < 0.97  # (which were not radial)
+    # A point with too few neighbours in reach keeps its hint.
+    lone = np.vstack([sphere, [[1.0, 1.0, 1.0]]])
+    hint = np.vstack([inward, [[0.0, 0.0, 1.0]]])
+    np.testing.assert_array_equal(pca_normals(lone, cKDTree(lone), 0.01, hint)[-1], [0.0, 0.0, 1.0])
