@@ -64,7 +64,7 @@ class IcpConfig:
     min_points: int = 50                # fewer sampled points than this: LOST
     kernel: str = "l2"                  # egoaero.geometry.robust kernel name (l2: plain least squares)
     kernel_scale: float = 0.005         # metres, scale of the robust kernel
-    min_inlier_ratio: float = 0.3       # fraction of sampled points matched at the solution; below: REJECTED
+    min_inlier_ratio: float = 0.3       # share of the frame's surface points matched at the end; below: REJECTED
 
     def __post_init__(self) -> None:
         RobustKernel(self.kernel, self.kernel_scale)  # raises ValueError on an unknown name or bad scale
@@ -112,7 +112,7 @@ class IcpFit:
     Attributes:
         pose: (4,4) object(canonical)-to-camera at the solution.
         residual_mm: robust (IRLS-weighted) RMS point-to-plane residual of the inliers, millimetres.
-        inlier_ratio: matched sampled points / sampled points at the solution, 0-1.
+        inlier_ratio: matched points / aligned points at the solution, 0-1.
         iterations: Gauss-Newton steps taken.
     """
 
