@@ -144,7 +144,8 @@ class VoxelModel:
 
     @property
     def normals(self) -> np.ndarray:
-        """(M,3) unit model normals, canonical frame (a view)."""
+        """(M,3) unit normal each point arrived with (its frame's image-space normal), canonical frame (a view):
+        the orientation of IcpTracker's PCA normals, which are the ones ICP matches against."""
         return self._normals[: self.size]
 
     def add(self, points: np.ndarray, normals: np.ndarray) -> int:
