@@ -259,6 +259,8 @@ tracker:
     reloc_search_points: 150
     insert_min_inliers: 0.9
     insert_min_feature_inliers: 8
+    insert_overlap_deg: 45.0
+    insert_min_chain: 3
   hand_prior:
     enabled: true
     smooth_frames: 1

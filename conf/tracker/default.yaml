@@ -101,7 +101,9 @@ gates:
   reloc_search_steps_mm: [15.0, 5.0, 2.0]   # far, coarse to fine, with 150 of the frame's points)
   reloc_search_points: 150
   insert_min_inliers: 0.9
-  insert_min_feature_inliers: 8   # feature matches to memory frames agreeing with the pose
+  insert_min_feature_inliers: 8   # feature matches to memory frames agreeing with the pose ...
+  insert_overlap_deg: 45.0        # ... that share the view this closely; with none, to the previous frame ...
+  insert_min_chain: 3             # ... once this many frames in a row were tracked since a re-localisation
 hand_prior:                # a grasped object follows the palm (stage hand's corrected joints) across hidden stretches
   enabled: true
   smooth_frames: 1         # the palm's keypoints averaged over this many frames either side (estimator jitter)

@@ -12,7 +12,7 @@ from __future__ import annotations
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass, field
-from typing import Iterator, Protocol
+from typing import Iterator, NamedTuple, Protocol
 
 import numpy as np
 
@@ -83,6 +83,9 @@ class GateConfig:
                                    # weakly textured surface agree on a wrong turn now and then
     insert_min_inliers: float = 0.9  # a frame joins the memory pool only with at least this inlier ratio ...
     insert_min_feature_inliers: int = 8  # ... and this many feature matches to memory frames that agree with it
+    insert_overlap_deg: float = 45.0  # ... counted over the keyframes whose view is within this of the frame's;
+                                   # with none, over the previous frame's matches ...
+    insert_min_chain: int = 3      # ... once this many frames in a row were tracked since a re-localisation
     tie_inliers: float = 0.03      # starts whose solutions fit this equally well ...
     tie_residual: float = 1.25     # ... and whose E_geo RMS is within this factor: the one nearest the prior wins
     reacquire_shift_mm: float = 15.0  # back from a loss on the palm's prediction alone: also start the pose graph
@@ -157,6 +160,16 @@ class _MotionModel:
         else:
             self.velocity = None
         self.last = (frame, pose)
+
+
+class _Previous(NamedTuple):
+    """The last tracked frame: its observation, (4,4) object-to-camera pose and features (kept, not re-extracted,
+    for the next frame's matches), and how many frames in a row were tracked up to it since a re-localisation."""
+
+    obs: ObjectObservation
+    pose: np.ndarray
+    features: FrameFeatures
+    chain: int
 
 
 @dataclass
@@ -268,7 +281,7 @@ class MemoryPoolTracker:
         self.field: TSDFVolume | None = None
         self.model_points: np.ndarray | None = None
         self.motion = _MotionModel(camera_poses)
-        self.prev: tuple[ObjectObservation, np.ndarray] | None = None  # last tracked frame
+        self.prev: _Previous | None = None  # the last tracked frame
         self.timing: dict[str, float] = {}  # wall seconds per part of the method, summed over frames
 
     @contextmanager
@@ -398,7 +411,8 @@ class MemoryPoolTracker:
                 self._remember(obs, feats, pose)
         status = TrackStatus.RELOCALIZED if relocalizing else TrackStatus.TRACKED
         self._observed(obs.index, pose, obs.centroid())
-        self.prev = (obs, pose)
+        assert self.prev is not None
+        self.prev = _Previous(obs, pose, feats, 0 if relocalizing else self.prev.chain + 1)
         return FrameResult(pose, status, residual, inliers, confidence=self._confidence(residual, inliers),
                            matches=coarse.matches)
 
@@ -418,7 +432,7 @@ class MemoryPoolTracker:
         feats = self.matcher.extract(obs)
         self._remember(obs, feats, pose, force=True)
         self._observed(obs.index, pose, obs.centroid())
-        self.prev = (obs, pose)
+        self.prev = _Previous(obs, pose, feats, 0)
         return FrameResult(pose, TrackStatus.INITIALIZED, 0.0, 1.0, confidence=1.0, matches=len(feats))
 
     def _coarse(self, obs: ObjectObservation, feats: FrameFeatures, predicted: np.ndarray | None,
@@ -431,7 +445,7 @@ class MemoryPoolTracker:
         refs: list[tuple[FrameFeatures, np.ndarray]] = [(k.features, k.pose) for k in candidates]
         owners: list[Keyframe | None] = list(candidates)
         if self.prev is not None and not relocalizing:
-            refs.append((self.matcher.extract(self.prev[0]), self.prev[1]))
+            refs.append((self.prev.features, self.prev.pose))
             owners.append(None)
         est, pairs = _ransac_against(self.matcher, feats, refs, self.cfg.coarse, self.rng)
         return est, list(zip(owners, pairs))
@@ -467,11 +481,12 @@ class MemoryPoolTracker:
             geo_pairs += [(a, b) for a, b in sorted(links)] + [(b, a) for a, b in sorted(links)]
         return self.graph.optimize(nodes, edges, geo_pairs, self.field, self.model_points)
 
-    def _agreeing(self, feats: FrameFeatures, pose: np.ndarray, owner: Keyframe, idx: np.ndarray) -> np.ndarray:
-        """(P,) bool: which matches `idx` (current, keyframe) map, at the current frame's (4,4) object-to-camera
-        `pose`, to within the RANSAC inlier distance of the keyframe's canonical point."""
+    def _agreeing(self, feats: FrameFeatures, pose: np.ndarray, reference: Keyframe | _Previous,
+                  idx: np.ndarray) -> np.ndarray:
+        """(P,) bool: which matches `idx` (current, reference) map, at the current frame's (4,4) object-to-camera
+        `pose`, to within the RANSAC inlier distance of the reference frame's canonical point."""
         x_cur = se3.transform_points(se3.inverse(pose), feats.points[idx[:, 0]])
-        x_ref, _ = owner.features.in_object_frame(owner.pose)
+        x_ref, _ = reference.features.in_object_frame(reference.pose)
         return np.linalg.norm(x_cur - x_ref[idx[:, 1]], axis=1) < self.cfg.coarse.inlier_mm * 1e-3
 
     def _agreement(self, feats: FrameFeatures, pose: np.ndarray,
@@ -489,10 +504,28 @@ class MemoryPoolTracker:
 
     def _memory_agrees(self, feats: FrameFeatures, pose: np.ndarray,
                        references: list[tuple[Keyframe | None, np.ndarray]]) -> bool:
-        """The keyframe consistency check (`_agreement`): insert_min_feature_inliers agreeing matches, or half of
-        them when there are fewer (a textureless object has no features to agree or disagree)."""
-        agree, total = self._agreement(feats, pose, references)
-        return agree >= min(self.cfg.gates.insert_min_feature_inliers, int(np.ceil(0.5 * total)))
+        """The keyframe consistency check (`_agreement`) over the keyframes that share the frame's view (within
+        insert_overlap_deg at this (4,4) object-to-camera `pose`): insert_min_feature_inliers agreeing matches,
+        or half of them when there are fewer (a textureless object has no features to agree or disagree).
+
+        A frame that shows a side no keyframe saw has only stray matches to them, which agree with no pose: it
+        is checked against the previous tracked frame's matches instead, the chain it was tracked along, once
+        that chain is insert_min_chain frames long: otherwise the pool could never grow past its first views once
+        the object turned away from them, and the track would drift on frame-to-frame evidence alone. A wrong
+        re-localisation (a symmetric body upside down) also shows a side no keyframe saw; the jump gate drops it
+        within a few frames, before its chain is long enough to write it into the pool."""
+        gates = self.cfg.gates
+        view = view_direction(pose)
+        shared = [(owner, idx) for owner, idx in references if owner is not None
+                  and np.degrees(np.arccos(np.clip(view @ owner.view, -1.0, 1.0))) <= gates.insert_overlap_deg]
+        if shared:
+            agree, total = self._agreement(feats, pose, shared)
+        else:
+            chained = [idx for owner, idx in references if owner is None]
+            if self.prev is None or not chained or self.prev.chain < gates.insert_min_chain:
+                return False
+            agree, total = int(self._agreeing(feats, pose, self.prev, chained[0]).sum()), len(chained[0])
+        return agree >= min(gates.insert_min_feature_inliers, int(np.ceil(0.5 * total)))
 
     def _observed(self, frame: int, pose: np.ndarray, centroid: np.ndarray | None = None) -> None:
         """Record a tracked frame's (4,4) object-to-camera pose and its visible object's (3,) camera-frame centroid
@@ -519,7 +552,7 @@ class MemoryPoolTracker:
         """The last pose shifted by how far the visible object's centroid moved since the last tracked frame."""
         if self.prev is None:
             return None
-        prev_obs, prev_pose = self.prev
+        prev_obs, prev_pose = self.prev.obs, self.prev.pose
         head = self.motion.head.between(prev_obs.index, obs.index)
         pose = head @ prev_pose
         pose[:3, 3] += obs.centroid() - se3.transform_points(head, prev_obs.centroid()[None])[0]

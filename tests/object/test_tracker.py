@@ -174,6 +174,35 @@ def test_a_pose_jump_is_rejected_and_tracking_continues(easy, poses):
     assert rot < 1.5 and trans < 2.0
 
 
+def test_a_frame_showing_a_side_no_keyframe_saw_is_checked_against_the_previous_frame(easy):
+    """The pool's insertion check counts the feature matches to the keyframes that share the frame's view. Turned
+    135 deg away from every keyframe, their matches are strays that agree with no pose, and the previous frame's
+    matches decide (else the pool could never grow past its first views); within a keyframe's view, its matches
+    decide even where the previous frame's agree."""
+    from egoaero.object.coarse import FrameFeatures
+    from egoaero.object.memory_pool import view_direction
+
+    _, tracker, _ = easy
+    prev, keyframe = tracker.prev, tracker.pool.keyframes[-1]
+    n = min(len(prev.features), len(keyframe.features), 40)
+
+    def seen_at(pose: np.ndarray) -> FrameFeatures:
+        """The previous frame's first n features as a frame at `pose` sees them: matched to them, they agree."""
+        points = se3.transform_points(pose @ se3.inverse(prev.pose), prev.features.points[:n])
+        return FrameFeatures(prev.features.descriptors[:n], points, prev.features.normals[:n])
+
+    chain = np.stack([np.arange(n), np.arange(n)], axis=1)
+    stray = np.stack([np.arange(n), (7 * np.arange(n) + 3) % len(keyframe.features)], axis=1)
+    references = [(keyframe, stray), (None, chain)]
+    axis = np.cross(view_direction(prev.pose), [1.0, 0.0, 0.0])
+    turned = prev.pose @ se3.make_pose(so3.exp(np.radians(135.0) * axis / np.linalg.norm(axis)), np.zeros(3))
+    assert min(np.degrees(np.arccos(view_direction(turned) @ view_direction(k.pose))) for k in tracker.pool.keyframes
+               ) > TrackerConfig().gates.insert_overlap_deg
+    assert tracker._memory_agrees(seen_at(turned), turned, references)
+    assert not tracker._memory_agrees(seen_at(prev.pose), turned, references)  # the chain disagrees as well
+    assert not tracker._memory_agrees(seen_at(prev.pose), prev.pose, references)  # the keyframe's view: strays
+
+
 @pytest.mark.parametrize("recheck_deg", [5.0, 1000.0])
 def test_a_wrong_feature_consensus_is_checked_against_the_motion_prediction(easy, poses, recheck_deg):
     """Frame 8's feature consensus is turned 20 deg about the object (within the 30 deg jump gate): the start
@@ -628,7 +657,7 @@ def test_a_relocalization_without_features_places_a_last_pose_that_was_off(poses
     results = track(tracker, observations[:10])
     frame, pose = tracker.motion.last
     off = se3.make_pose(pose[:3, :3], pose[:3, 3] + np.array([0.03, 0.0, 0.0]))
-    tracker.motion.last, tracker.prev = (frame, off), (tracker.prev[0], off)
+    tracker.motion.last, tracker.prev = (frame, off), tracker.prev._replace(pose=off)
     tracker.history[-1] = (frame, off)
     track(tracker, observations[10:15])
     without_feature_consensus(tracker)
