@@ -506,7 +506,8 @@ class MemoryPoolTracker:
                        references: list[tuple[Keyframe | None, np.ndarray]]) -> bool:
         """The keyframe consistency check (`_agreement`) over the keyframes that share the frame's view (within
         insert_overlap_deg at this (4,4) object-to-camera `pose`): insert_min_feature_inliers agreeing matches,
-        or half of them when there are fewer (a textureless object has no features to agree or disagree).
+        or half of them when there are fewer (a textureless object has no features to agree or disagree: with no
+        match at all, the frame passes only when no keyframe holds that many features either).
 
         A frame that shows a side no keyframe saw has only stray matches to them, which agree with no pose: it
         is checked against the previous tracked frame's matches instead, the chain it was tracked along, once
@@ -525,6 +526,10 @@ class MemoryPoolTracker:
             if self.prev is None or not chained or self.prev.chain < gates.insert_min_chain:
                 return False
             agree, total = int(self._agreeing(feats, pose, self.prev, chained[0]).sum()), len(chained[0])
+        if total == 0:
+            # No match at all is no evidence against a textureless object's pose, and none for a textured one
+            # seen as a sliver (a drifted pose would be written into the pool on nothing).
+            return max((len(k.features) for k in self.pool.keyframes), default=0) < gates.insert_min_feature_inliers
         return agree >= min(gates.insert_min_feature_inliers, int(np.ceil(0.5 * total)))
 
     def _observed(self, frame: int, pose: np.ndarray, centroid: np.ndarray | None = None) -> None:

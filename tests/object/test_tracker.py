@@ -178,7 +178,7 @@ def test_a_frame_showing_a_side_no_keyframe_saw_is_checked_against_the_previous_
     """The pool's insertion check counts the feature matches to the keyframes that share the frame's view. Turned
     135 deg away from every keyframe, their matches are strays that agree with no pose, and the previous frame's
     matches decide (else the pool could never grow past its first views); within a keyframe's view, its matches
-    decide even where the previous frame's agree."""
+    decide even where the previous frame's agree. With no match at all, a textured object's frame does not pass."""
     from egoaero.object.coarse import FrameFeatures
     from egoaero.object.memory_pool import view_direction
 
@@ -201,6 +201,10 @@ def test_a_frame_showing_a_side_no_keyframe_saw_is_checked_against_the_previous_
     assert tracker._memory_agrees(seen_at(turned), turned, references)
     assert not tracker._memory_agrees(seen_at(prev.pose), turned, references)  # the chain disagrees as well
     assert not tracker._memory_agrees(seen_at(prev.pose), prev.pose, references)  # the keyframe's view: strays
+    # No match at all (a sliver of the textured object): no evidence for the pose, whichever side it shows.
+    none = np.zeros((0, 2), int)
+    for pose in (prev.pose, turned):
+        assert not tracker._memory_agrees(seen_at(pose), pose, [(keyframe, none), (None, none)])
 
 
 @pytest.mark.parametrize("recheck_deg", [5.0, 1000.0])
