@@ -258,6 +258,7 @@ tracker:
     - 2.0
     reloc_search_points: 150
     insert_min_inliers: 0.9
+    insert_min_surface: 0.15
     insert_min_feature_inliers: 8
     insert_overlap_deg: 45.0
     insert_min_chain: 3

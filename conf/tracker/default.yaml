@@ -101,6 +101,7 @@ gates:
   reloc_search_steps_mm: [15.0, 5.0, 2.0]   # far, coarse to fine, with 150 of the frame's points)
   reloc_search_points: 150
   insert_min_inliers: 0.9
+  insert_min_surface: 0.15        # share of the memory frames' median visible surface a new memory frame shows
   insert_min_feature_inliers: 8   # feature matches to memory frames agreeing with the pose ...
   insert_overlap_deg: 45.0        # ... that share the view this closely; with none, to the previous frame ...
   insert_min_chain: 3             # ... once this many frames in a row were tracked since a re-localisation

@@ -82,6 +82,7 @@ class GateConfig:
     recheck_mm: float = 5.0        # gate) is checked against a start from the prediction: stray matches on a
                                    # weakly textured surface agree on a wrong turn now and then
     insert_min_inliers: float = 0.9  # a frame joins the memory pool only with at least this inlier ratio ...
+    insert_min_surface: float = 0.15  # ... this share of the memory frames' median visible surface (m²) ...
     insert_min_feature_inliers: int = 8  # ... and this many feature matches to memory frames that agree with it
     insert_overlap_deg: float = 45.0  # ... counted over the keyframes whose view is within this of the frame's;
                                    # with none, over the previous frame's matches ...
@@ -406,8 +407,7 @@ class MemoryPoolTracker:
             # a motion prior (not just re-localised), with a clear dense fit, whose features agree with the
             # memory frames' may become memory. The dense fit alone cannot tell a symmetric object's spin or a
             # face sliding along itself; the features chained from the previous frame could carry its drift.
-            if not relocalizing and inliers >= gates.insert_min_inliers and self._memory_agrees(feats, pose,
-                                                                                                 references):
+            if not relocalizing and self._joins_pool(obs, feats, pose, references, inliers):
                 self._remember(obs, feats, pose)
         status = TrackStatus.RELOCALIZED if relocalizing else TrackStatus.TRACKED
         self._observed(obs.index, pose, obs.centroid())
@@ -502,12 +502,22 @@ class MemoryPoolTracker:
             total += len(idx)
         return agree, total
 
+    def _joins_pool(self, obs: ObjectObservation, feats: FrameFeatures, pose: np.ndarray,
+                    references: list[tuple[Keyframe | None, np.ndarray]], inliers: float) -> bool:
+        """A tracked frame may become memory (`_remember` still asks for quality and a new view): a clear dense
+        fit, at least insert_min_surface of the memory frames' median visible surface (a sliver at an occluder's
+        edge fits many wrong poses as tightly as the right one, and shows too little to match features on, so
+        the consistency check passes it on nothing), and feature matches that agree with the pose."""
+        gates = self.cfg.gates
+        return (inliers >= gates.insert_min_inliers
+                and obs.surface_area >= gates.insert_min_surface * self.pool.median_surface_area()
+                and self._memory_agrees(feats, pose, references))
+
     def _memory_agrees(self, feats: FrameFeatures, pose: np.ndarray,
                        references: list[tuple[Keyframe | None, np.ndarray]]) -> bool:
         """The keyframe consistency check (`_agreement`) over the keyframes that share the frame's view (within
         insert_overlap_deg at this (4,4) object-to-camera `pose`): insert_min_feature_inliers agreeing matches,
-        or half of them when there are fewer (a textureless object has no features to agree or disagree: with no
-        match at all, the frame passes only when no keyframe holds that many features either).
+        or half of them when there are fewer (a textureless object has no features to agree or disagree).
 
         A frame that shows a side no keyframe saw has only stray matches to them, which agree with no pose: it
         is checked against the previous tracked frame's matches instead, the chain it was tracked along, once
@@ -526,10 +536,6 @@ class MemoryPoolTracker:
             if self.prev is None or not chained or self.prev.chain < gates.insert_min_chain:
                 return False
             agree, total = int(self._agreeing(feats, pose, self.prev, chained[0]).sum()), len(chained[0])
-        if total == 0:
-            # No match at all is no evidence against a textureless object's pose, and none for a textured one
-            # seen as a sliver (a drifted pose would be written into the pool on nothing).
-            return max((len(k.features) for k in self.pool.keyframes), default=0) < gates.insert_min_feature_inliers
         return agree >= min(gates.insert_min_feature_inliers, int(np.ceil(0.5 * total)))
 
     def _observed(self, frame: int, pose: np.ndarray, centroid: np.ndarray | None = None) -> None:

@@ -178,7 +178,7 @@ def test_a_frame_showing_a_side_no_keyframe_saw_is_checked_against_the_previous_
     """The pool's insertion check counts the feature matches to the keyframes that share the frame's view. Turned
     135 deg away from every keyframe, their matches are strays that agree with no pose, and the previous frame's
     matches decide (else the pool could never grow past its first views); within a keyframe's view, its matches
-    decide even where the previous frame's agree. With no match at all, a textured object's frame does not pass."""
+    decide even where the previous frame's agree."""
     from egoaero.object.coarse import FrameFeatures
     from egoaero.object.memory_pool import view_direction
 
@@ -201,10 +201,22 @@ def test_a_frame_showing_a_side_no_keyframe_saw_is_checked_against_the_previous_
     assert tracker._memory_agrees(seen_at(turned), turned, references)
     assert not tracker._memory_agrees(seen_at(prev.pose), turned, references)  # the chain disagrees as well
     assert not tracker._memory_agrees(seen_at(prev.pose), prev.pose, references)  # the keyframe's view: strays
-    # No match at all (a sliver of the textured object): no evidence for the pose, whichever side it shows.
-    none = np.zeros((0, 2), int)
-    for pose in (prev.pose, turned):
-        assert not tracker._memory_agrees(seen_at(pose), pose, [(keyframe, none), (None, none)])
+
+
+def test_a_sliver_of_the_object_does_not_join_the_pool(easy, poses):
+    """Behind a hand leaving a strip of the object, the frame shows too little to match features on, so the
+    consistency check passes it on nothing: its visible surface, under insert_min_surface of the memory frames'
+    median, keeps it out of the pool. The whole view, with the same fit and matches, may join."""
+    observations, tracker, _ = easy
+    t = N_FRAMES - 1
+    full = observations[t]
+    cols = full.offset[1] + np.flatnonzero(full.object_mask.any(axis=0))
+    strip = textured_observation(poses[t], t, hand=HandRect(0, HEIGHT, 0, int(cols.max()) - 16))
+    median = tracker.pool.median_surface_area()
+    assert strip.surface_area < TrackerConfig().gates.insert_min_surface * median < full.surface_area
+    none = [(tracker.pool.keyframes[-1], np.zeros((0, 2), int)), (None, np.zeros((0, 2), int))]
+    assert tracker._joins_pool(full, tracker.prev.features, tracker.prev.pose, none, 1.0)
+    assert not tracker._joins_pool(strip, tracker.prev.features, tracker.prev.pose, none, 1.0)
 
 
 @pytest.mark.parametrize("recheck_deg", [5.0, 1000.0])
