@@ -404,9 +404,10 @@ class MemoryPoolTracker:
                 kf.pose = refined  # memory frames' refined poses are written back
         with self._timed("memory_update"):
             # A wrong pose written into the pool would be trusted by every later frame: only frames tracked from
-            # a motion prior (not just re-localised), with a clear dense fit, whose features agree with the
-            # memory frames' may become memory. The dense fit alone cannot tell a symmetric object's spin or a
-            # face sliding along itself; the features chained from the previous frame could carry its drift.
+            # a motion prior (not just re-localised) may become memory, and `_joins_pool` says which. The dense
+            # fit alone cannot tell a symmetric object's spin or a face sliding along itself, so the features must
+            # agree too: with the keyframes that share the view, the previous frame's only where none does (the
+            # chain could carry its drift, but without it the pool could not grow into new views).
             if not relocalizing and self._joins_pool(obs, feats, pose, references, inliers):
                 self._remember(obs, feats, pose)
         status = TrackStatus.RELOCALIZED if relocalizing else TrackStatus.TRACKED
